@@ -1,0 +1,95 @@
+"""Shared pieces of the ``v2v`` command line: consoles, exit codes, input and
+output helpers, and the one error type commands raise to stop cleanly.
+
+Pretty output goes to stdout through :data:`out`, diagnostics to stderr
+through :data:`err`; machine-readable output (``--json``) is written with
+:func:`emit_json` so it is never wrapped or coloured.
+"""
+
+from __future__ import annotations
+
+import enum
+import json
+import sys
+from pathlib import Path
+from typing import Any, BinaryIO
+
+from rich.console import Console
+
+__all__ = [
+    "CliError",
+    "ExitCode",
+    "emit_json",
+    "err",
+    "open_output",
+    "out",
+    "read_input",
+    "write_output",
+]
+
+out = Console(highlight=False, soft_wrap=True)
+err = Console(stderr=True, highlight=False, soft_wrap=True)
+
+
+class ExitCode(enum.IntEnum):
+    OK = 0
+    #: the command ran and found a failure (a frame rejected, a case failed)
+    FAILURE = 1
+    #: bad input or usage: the command could not do what was asked
+    USAGE = 2
+    #: interrupted by the user (Ctrl-C)
+    INTERRUPTED = 130
+
+
+class CliError(Exception):
+    """Stop the command with one readable line on stderr and an exit code."""
+
+    def __init__(self, message: str, code: ExitCode = ExitCode.USAGE) -> None:
+        super().__init__(message)
+        self.code = code
+
+
+def read_input(path: str) -> bytes:
+    """Bytes of a file, or of standard input when ``path`` is ``-``."""
+    if path == "-":
+        return sys.stdin.buffer.read()
+    p = Path(path)
+    if p.is_dir():
+        raise CliError(f"{path}: is a directory, expected a file")
+    try:
+        return p.read_bytes()
+    except FileNotFoundError:
+        raise CliError(f"{path}: no such file") from None
+    except OSError as exc:
+        raise CliError(f"{path}: cannot read ({exc.strerror})") from None
+
+
+def open_output(path: str, *, force: bool) -> BinaryIO:
+    """Open ``path`` for binary writing (``-`` is stdout); never overwrite
+    an existing file unless ``force`` is given."""
+    if path == "-":
+        return sys.stdout.buffer
+    p = Path(path)
+    if p.exists() and not force:
+        raise CliError(f"{path}: already exists (use --force to overwrite)")
+    try:
+        return p.open("wb")
+    except OSError as exc:
+        raise CliError(f"{path}: cannot write ({exc.strerror})") from None
+
+
+def write_output(path: str, data: bytes, *, force: bool) -> None:
+    """Write ``data`` to ``path`` (``-`` is stdout), refusing to overwrite."""
+    fh = open_output(path, force=force)
+    try:
+        fh.write(data)
+        fh.flush()
+    finally:
+        if fh is not sys.stdout.buffer:
+            fh.close()
+
+
+def emit_json(obj: Any) -> None:
+    """One compact JSON document on its own line on stdout."""
+    sys.stdout.write(json.dumps(obj, separators=(",", ":"), sort_keys=False) + "\n")
+    sys.stdout.flush()

@@ -1,0 +1,272 @@
+"""ASN.1 codec: values <-> bytes, compiled from ``asn1/`` once per process.
+
+Two codecs exist, one per ASN.1 encoding the protocol uses [ENC-001]:
+
+* :func:`application` -- UPER, for the application messages (``V2V-Tactical``);
+* :func:`security` -- canonical OER, for the IEEE 1609.2 envelope and
+  certificates (``IEEE1609dot2*`` modules).
+
+Compilation is lazy (nothing is compiled at import) and cached on disk with
+asn1tools' compile cache, keyed by the module text, so a changed schema is
+recompiled automatically.
+
+Every failure is one of two typed errors carrying the type, the field path and
+the spec rule: :class:`EncodeError` and :class:`DecodeError`.  Decoding is
+strict: trailing bytes after the PDU are an error [ENC-003], and the top-level
+PDU must carry a known protocol version [ENC-005].
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+import asn1tools
+from asn1tools.codecs import per as _per
+from asn1tools.codecs import uper as _uper
+
+from ._resources import resource_path
+
+__all__ = [
+    "PROTOCOL_VERSION",
+    "Codec",
+    "CodecError",
+    "DecodeError",
+    "EncodeError",
+    "application",
+    "decode_pdu",
+    "encode_pdu",
+    "from_json",
+    "security",
+    "to_json",
+]
+
+#: The protocol version this implementation speaks [ENC-005].
+PROTOCOL_VERSION = 1
+
+APPLICATION_MODULES = ("V2V-Tactical.asn",)
+SECURITY_MODULES = (
+    "IEEE1609dot2BaseTypes.asn",
+    "IEEE1609dot2.asn",
+)
+
+
+class CodecError(Exception):
+    """A value could not be encoded or bytes could not be decoded.
+
+    ``type_name`` is the ASN.1 type being processed, ``path`` the dotted field
+    path where it failed (empty at the top), ``rule`` the spec rule ID broken.
+    """
+
+    direction = "codec"
+
+    def __init__(self, reason: str, *, type_name: str, path: str = "", rule: str) -> None:
+        self.reason = reason
+        self.type_name = type_name
+        self.path = path
+        self.rule = rule
+        super().__init__(str(self))
+
+    def __str__(self) -> str:
+        where = self.path or self.type_name
+        return f"{self.direction} error at {where}: {self.reason} [{self.rule}]"
+
+
+class EncodeError(CodecError):
+    """A value does not conform to its ASN.1 type."""
+
+    direction = "encode"
+
+
+class DecodeError(CodecError):
+    """Bytes are not a valid encoding of the expected ASN.1 type."""
+
+    direction = "decode"
+
+
+def _cache_dir() -> str | None:
+    """asn1tools' compile cache folder, or None when no writable place exists."""
+    base = os.environ.get("V2V_CACHE_DIR") or os.environ.get("XDG_CACHE_HOME")
+    root = Path(base) if base else Path.home() / ".cache"
+    path = root / "v2vproto" / "asn1"
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return None
+    return str(path) if os.access(path, os.W_OK) else None
+
+
+def _split_asn1tools_error(exc: Exception, type_name: str) -> tuple[str, str]:
+    """Turn an asn1tools error into (field path, reason)."""
+    location = getattr(exc, "location_str", "") or ""
+    message = getattr(exc, "message", None) or str(exc) or type(exc).__name__
+    if location and not location.startswith(type_name):
+        location = f"{type_name}.{location}"
+    return location or type_name, message
+
+
+class Codec:
+    """One ASN.1 encoding over a set of modules; compiled on first use."""
+
+    def __init__(self, files: tuple[str, ...], codec: str, rule_prefix: str) -> None:
+        self._files = [str(resource_path("asn1", name)) for name in files]
+        self._codec = codec
+        self._rule_prefix = rule_prefix
+
+    @property
+    def encoding(self) -> str:
+        return self._codec
+
+    @property
+    def spec(self) -> Any:
+        return _compile(tuple(self._files), self._codec)
+
+    @property
+    def jer(self) -> Any:
+        return _compile(tuple(self._files), "jer")
+
+    @property
+    def types(self) -> dict[str, Any]:
+        """Compiled types by name (asn1tools ``CompiledType`` objects)."""
+        return self.spec.types
+
+    def _check_type(self, type_name: str, cls: type[CodecError]) -> None:
+        if type_name not in self.spec.types:
+            raise cls("unknown ASN.1 type", type_name=type_name, rule="ENC-001")
+
+    def encode(self, type_name: str, value: Any) -> bytes:
+        """Encode ``value`` as ``type_name``, checking every constraint [ENC-004]."""
+        self._check_type(type_name, EncodeError)
+        try:
+            return bytes(self.spec.encode(type_name, value, check_types=True, check_constraints=True))
+        except Exception as exc:  # asn1tools raises a zoo; all become one type
+            path, reason = _split_asn1tools_error(exc, type_name)
+            raise EncodeError(reason, type_name=type_name, path=path, rule="ENC-004") from None
+
+    def decode(self, type_name: str, data: bytes) -> Any:
+        """Decode exactly one ``type_name`` from ``data``; trailing bytes are an error."""
+        value, length = self.decode_prefix(type_name, data)
+        if length != len(data):
+            raise DecodeError(
+                f"{len(data) - length} trailing byte(s) after the PDU (it ends at byte {length})",
+                type_name=type_name,
+                rule="ENC-003",
+            )
+        return value
+
+    def decode_prefix(self, type_name: str, data: bytes) -> tuple[Any, int]:
+        """Decode one ``type_name`` from the start of ``data``: (value, bytes used)."""
+        self._check_type(type_name, DecodeError)
+        if not isinstance(data, (bytes, bytearray, memoryview)):
+            raise DecodeError("input is not bytes", type_name=type_name, rule="ENC-002")
+        data = bytes(data)
+        if not data:
+            raise DecodeError("empty input", type_name=type_name, rule="ENC-002")
+        try:
+            if self._codec == "uper":
+                return _uper_decode_with_length(self.spec, type_name, data)
+            value, length = self.spec.decode_with_length(type_name, data, check_constraints=True)
+            return value, length
+        except CodecError:
+            raise
+        except Exception as exc:
+            path, reason = _split_asn1tools_error(exc, type_name)
+            raise DecodeError(reason, type_name=type_name, path=path, rule="ENC-002") from None
+
+    # -- JSON (X.697 JER) ------------------------------------------------------
+
+    def from_json(self, type_name: str, text: str | bytes) -> Any:
+        """Parse JER JSON into a value of ``type_name`` (raises EncodeError)."""
+        self._check_type(type_name, EncodeError)
+        try:
+            parsed = json.loads(text)
+        except ValueError as exc:
+            raise EncodeError(f"not JSON: {exc}", type_name=type_name, rule="ENC-006") from None
+        try:
+            return self.jer.decode(type_name, json.dumps(parsed).encode())
+        except Exception as exc:
+            path, reason = _split_asn1tools_error(exc, type_name)
+            raise EncodeError(reason, type_name=type_name, path=path, rule="ENC-006") from None
+
+    def to_json_obj(self, type_name: str, value: Any) -> Any:
+        """A value as a JSON-ready object in JER form."""
+        try:
+            return json.loads(self.jer.encode(type_name, value))
+        except Exception as exc:
+            path, reason = _split_asn1tools_error(exc, type_name)
+            raise EncodeError(reason, type_name=type_name, path=path, rule="ENC-006") from None
+
+
+def _uper_decode_with_length(spec: Any, type_name: str, data: bytes) -> tuple[Any, int]:
+    """UPER decode that also reports how many whole octets the PDU used.
+
+    asn1tools has no ``decode_with_length`` for UPER; its bit decoder counts
+    what it read, so we drive the compiled type with our own decoder instance.
+    A UPER PDU fills whole octets, padding its last one with zero bits
+    (X.691 11.1); a set padding bit is an error too [ENC-003].
+    """
+    compiled = spec._types[type_name]
+    decoder = _uper.Decoder(bytearray(data))
+    try:
+        value = compiled._type.decode(decoder)
+    except _per.ErrorWithLocation as exc:
+        exc.add_location(compiled._type)
+        raise
+    compiled.check_constraints(value)
+    bits = decoder.number_of_read_bits()
+    length = max(1, (bits + 7) // 8)
+    pad = length * 8 - bits
+    if pad and int.from_bytes(data[length - 1 : length], "big") & ((1 << pad) - 1):
+        raise DecodeError("non-zero padding bits after the PDU", type_name=type_name, rule="ENC-003")
+    return value, length
+
+
+@cache
+def _compile(files: tuple[str, ...], codec: str) -> Any:
+    return asn1tools.compile_files(list(files), codec, cache_dir=_cache_dir())
+
+
+@cache
+def application() -> Codec:
+    """The UPER codec for the application messages (V2V-Tactical)."""
+    return Codec(APPLICATION_MODULES, "uper", "ENC")
+
+
+@cache
+def security() -> Codec:
+    """The canonical OER codec for the IEEE 1609.2 envelope and certificates."""
+    return Codec(SECURITY_MODULES, "oer", "SEC")
+
+
+# -- The top-level PDU --------------------------------------------------------
+
+
+def encode_pdu(message: tuple[str, dict[str, Any]], version: int = PROTOCOL_VERSION) -> bytes:
+    """Encode a ``V2vMessage`` choice, e.g. ``("beacon", {...})``, as a V2vPdu."""
+    return application().encode("V2vPdu", {"protocolVersion": version, "message": message})
+
+
+def decode_pdu(data: bytes) -> tuple[str, dict[str, Any]]:
+    """Decode a V2vPdu and return its message choice; unknown versions are errors."""
+    pdu = application().decode("V2vPdu", data)
+    if pdu["protocolVersion"] != PROTOCOL_VERSION:
+        raise DecodeError(
+            f"unknown protocol version {pdu['protocolVersion']} (this implementation speaks {PROTOCOL_VERSION})",
+            type_name="V2vPdu",
+            path="V2vPdu.protocolVersion",
+            rule="ENC-005",
+        )
+    return pdu["message"]
+
+
+def to_json(type_name: str, value: Any, codec: Codec | None = None) -> Any:
+    """JSON-ready JER form of an application (or given codec's) value."""
+    return (codec or application()).to_json_obj(type_name, value)
+
+
+def from_json(type_name: str, text: str | bytes, codec: Codec | None = None) -> Any:
+    """Parse JER JSON for an application (or given codec's) type."""
+    return (codec or application()).from_json(type_name, text)
