@@ -144,6 +144,13 @@ class Codec:
             return bytes(self.spec.encode(type_name, value, check_types=True, check_constraints=True))
         except Exception as exc:  # asn1tools raises a zoo; all become one type
             path, reason = _split_asn1tools_error(exc, type_name)
+            if path == type_name:
+                # Some PER errors (an unknown enumeration, say) carry no field
+                # location; the JER encoder names it, so ask it on this error path.
+                try:
+                    self.jer.encode(type_name, value)
+                except Exception as located:
+                    path, reason = _split_asn1tools_error(located, type_name)
             raise EncodeError(reason, type_name=type_name, path=path, rule="ENC-004") from None
 
     def decode(self, type_name: str, data: bytes) -> Any:
@@ -186,10 +193,17 @@ class Codec:
         except ValueError as exc:
             raise EncodeError(f"not JSON: {exc}", type_name=type_name, rule="ENC-006") from None
         try:
-            return self.jer.decode(type_name, json.dumps(parsed).encode())
+            value = self.jer.decode(type_name, json.dumps(parsed).encode())
         except Exception as exc:
             path, reason = _split_asn1tools_error(exc, type_name)
             raise EncodeError(reason, type_name=type_name, path=path, rule="ENC-006") from None
+        # asn1tools' JER decoder is lenient (missing members, wrong types pass),
+        # so the value is validated by encoding it once.
+        try:
+            self.encode(type_name, value)
+        except EncodeError as exc:
+            raise EncodeError(exc.reason, type_name=type_name, path=exc.path, rule="ENC-006") from None
+        return value
 
     def to_json_obj(self, type_name: str, value: Any) -> Any:
         """A value as a JSON-ready object in JER form."""
@@ -250,16 +264,19 @@ def encode_pdu(message: tuple[str, dict[str, Any]], version: int = PROTOCOL_VERS
 
 
 def decode_pdu(data: bytes) -> tuple[str, dict[str, Any]]:
-    """Decode a V2vPdu and return its message choice; unknown versions are errors."""
-    pdu = application().decode("V2vPdu", data)
-    if pdu["protocolVersion"] != PROTOCOL_VERSION:
+    """Decode a V2vPdu and return its message choice; unknown versions are errors.
+
+    The version is the PDU's first octet (UPER of INTEGER (0..255)), so it is
+    checked before anything else is decoded [ENC-005].
+    """
+    if data[:1] and data[0] != PROTOCOL_VERSION:
         raise DecodeError(
-            f"unknown protocol version {pdu['protocolVersion']} (this implementation speaks {PROTOCOL_VERSION})",
+            f"unknown protocol version {data[0]} (this implementation speaks {PROTOCOL_VERSION})",
             type_name="V2vPdu",
             path="V2vPdu.protocolVersion",
             rule="ENC-005",
         )
-    return pdu["message"]
+    return application().decode("V2vPdu", data)["message"]
 
 
 def to_json(type_name: str, value: Any, codec: Codec | None = None) -> Any:

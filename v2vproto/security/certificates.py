@@ -1,0 +1,390 @@
+"""Explicit 1609.2 certificates: issue, decode, and the certificate profile
+[PKI-001]..[PKI-012].
+
+A :class:`Certificate` is decoded once from its COER octets; it keeps those
+octets (the input to HashedId8 and to the signatures it verifies), the sliced
+``toBeSigned`` octets, the loaded public key, its validity window as Time32
+``(start, end)``, its application permissions ``psid_ssps`` and its issuing
+permissions.  Certificates are immutable and hashable by identity, so caches
+can hold them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from cryptography.hazmat.primitives.asymmetric import ec
+
+from ..codec import CodecError
+from ..reasons import Reason
+from . import _oer
+from .crypto import compress_point, hashed_id3, hashed_id8, load_point, sign_1609, verify_1609
+from .errors import CertificateError
+
+__all__ = [
+    "DURATION_SECONDS",
+    "Certificate",
+    "Credential",
+    "IssuePermission",
+    "group_permissions",
+    "hashed_id3",
+    "hashed_id8",
+    "issue_certificate",
+]
+
+#: Seconds per unit of each Duration alternative (a year is 31556952 s).
+DURATION_SECONDS: dict[str, float] = {
+    "microseconds": 1e-6,
+    "milliseconds": 1e-3,
+    "seconds": 1,
+    "minutes": 60,
+    "hours": 3600,
+    "sixtyHours": 216_000,
+    "years": 31_556_952,
+}
+
+# Octets of the Signature encodings the profile accepts, by rSig form.
+_SIG_LEN = {"x-only": 66, "compressed-y-0": 66, "compressed-y-1": 66, "uncompressedP256": 98}
+
+
+@dataclass(frozen=True)
+class IssuePermission:
+    """One PsidGroupPermissions entry of a CA certificate.
+
+    ``psids`` is None for ``all``, else psid -> range, where a range is None
+    (any SSP), ``("bitmap", value, mask)`` or ``("opaque", (ssp, ...))``.
+    """
+
+    psids: Mapping[int, tuple[Any, ...] | None] | None
+    min_chain_length: int = 1
+    chain_length_range: int = 0
+    app: bool = True
+
+    def covers_psid(self, psid: int) -> bool:
+        return self.psids is None or psid in self.psids
+
+    def permits_ssp(self, psid: int, ssp: bytes | None) -> bool:
+        """Whether an end-entity appPermissions entry (psid, ssp) is within this
+        permission (1609.2 BitmapSspRange / opaque consistency) [PKI-022]."""
+        if self.psids is None:
+            return True
+        if psid not in self.psids:
+            return False
+        rng = self.psids[psid]
+        if rng is None:
+            return True
+        if rng[0] == "bitmap":
+            value, mask = rng[1], rng[2]
+            if ssp is None or len(ssp) != len(value):
+                return False
+            return all((s & m) == (v & m) for s, v, m in zip(ssp, value, mask))
+        if rng[0] == "opaque":
+            return (ssp or b"") in rng[1]
+        return False
+
+    def contains(self, other: IssuePermission) -> bool:
+        """Whether a subordinate CA's permission ``other`` is within this one."""
+        if self.psids is None:
+            return True
+        if other.psids is None:
+            return False
+        for psid, rng in other.psids.items():
+            if psid not in self.psids:
+                return False
+            mine = self.psids[psid]
+            if mine is None:
+                continue
+            if rng is None or rng[0] != mine[0]:
+                return False
+            if mine[0] == "bitmap":
+                v1, m1, v2, m2 = mine[1], mine[2], rng[1], rng[2]
+                if len(v1) != len(v2):
+                    return False
+                # every bit I fix must be fixed to the same value below
+                if any((a & ~b) & 0xFF for a, b in zip(m1, m2)) or any(
+                    (x & m) != (y & m) for x, y, m in zip(v1, v2, m1)
+                ):
+                    return False
+            elif not set(rng[1]) <= set(mine[1]):
+                return False
+        return True
+
+
+def _ranges(value: Any) -> Mapping[int, tuple[Any, ...] | None] | None:
+    kind, body = value
+    if kind == "all":
+        return None
+    out: dict[int, tuple[Any, ...] | None] = {}
+    for entry in body:
+        rng = entry.get("sspRange")
+        if rng is None or rng[0] == "all":
+            out[entry["psid"]] = None
+        elif rng[0] == "bitmapSspRange":
+            out[entry["psid"]] = ("bitmap", bytes(rng[1]["sspValue"]), bytes(rng[1]["sspBitmask"]))
+        elif rng[0] == "opaque":
+            out[entry["psid"]] = ("opaque", tuple(bytes(x) for x in rng[1]))
+        else:
+            raise CertificateError(Reason.INVALID_CERTIFICATE, f"unsupported SspRange {rng[0]}", "PKI-001")
+    return out
+
+
+def group_permissions(
+    psids: Mapping[int, tuple[bytes, bytes] | None] | None = None,
+    *,
+    min_chain_length: int = 1,
+    chain_length_range: int = 0,
+) -> dict[str, Any]:
+    """A PsidGroupPermissions value: ``psids`` None for all PSIDs, else psid ->
+    None (any SSP) or (sspValue, sspBitmask)."""
+    if psids is None:
+        subject: tuple[str, Any] = ("all", None)
+    else:
+        entries = []
+        for psid, rng in sorted(psids.items()):
+            entry: dict[str, Any] = {"psid": psid}
+            if rng is not None:
+                entry["sspRange"] = ("bitmapSspRange", {"sspValue": rng[0], "sspBitmask": rng[1]})
+            entries.append(entry)
+        subject = ("explicit", entries)
+    value: dict[str, Any] = {"subjectPermissions": subject}
+    # canonical OER: DEFAULT values are omitted
+    if min_chain_length != 1:
+        value["minChainLength"] = min_chain_length
+    if chain_length_range != 0:
+        value["chainLengthRange"] = chain_length_range
+    return value
+
+
+@dataclass(frozen=True, eq=False)
+class Certificate:
+    """A decoded explicit certificate of the profile [PKI-001]."""
+
+    coer: bytes
+    value: dict[str, Any] = field(repr=False)
+    tbs_octets: bytes = field(repr=False)
+    hashed_id8: bytes
+    hashed_id3: bytes = field(repr=False)
+    public_key: ec.EllipticCurvePublicKey = field(repr=False)
+    issuer_digest: bytes | None  # None when self-signed
+    validity: tuple[int, int]  # Time32 start, end
+    psid_ssps: Mapping[int, bytes | None]
+    issue_permissions: tuple[IssuePermission, ...]
+    station_id: int | None
+    name: str | None
+    signature: tuple[bytes, bytes] = field(repr=False)
+
+    @property
+    def is_self_signed(self) -> bool:
+        return self.issuer_digest is None
+
+    @property
+    def is_ca(self) -> bool:
+        return bool(self.issue_permissions)
+
+    def valid_at(self, time32: int) -> bool:
+        return self.validity[0] <= time32 <= self.validity[1]
+
+    def verify_signed_by(self, issuer: Certificate | None) -> bool:
+        """Check this certificate's signature: by ``issuer``, or by its own key
+        when self-signed (``issuer`` None) [PKI-002]."""
+        if issuer is None:
+            return verify_1609(self.public_key, self.tbs_octets, b"", *self.signature)
+        return verify_1609(issuer.public_key, self.tbs_octets, issuer.coer, *self.signature)
+
+    @classmethod
+    def from_bytes(cls, coer: bytes) -> Certificate:
+        """Decode and profile-check one certificate (the whole of ``coer``)."""
+        coer = bytes(coer)
+        try:
+            value, used = _oer.decode_prefix("Certificate", coer)
+        except CodecError as exc:
+            raise CertificateError(Reason.INVALID_CERTIFICATE, f"does not decode: {exc.reason}", "PKI-001") from None
+        if used != len(coer):
+            raise CertificateError(
+                Reason.INVALID_CERTIFICATE, f"{len(coer) - used} trailing byte(s) after the certificate", "PKI-001"
+            )
+        return cls._from_value(coer, value)
+
+    @classmethod
+    def _from_value(cls, coer: bytes, value: dict[str, Any]) -> Certificate:
+        def bad(detail: str) -> CertificateError:
+            return CertificateError(Reason.INVALID_CERTIFICATE, detail, "PKI-001")
+
+        if value["type"] != "explicit":
+            raise bad("only explicit certificates are supported")
+        sig = value.get("signature")
+        if sig is None or sig[0] != "ecdsaNistP256Signature":
+            raise bad("an explicit certificate needs an ecdsaNistP256Signature")
+        rform, rvalue = sig[1]["rSig"]
+        if rform not in _SIG_LEN:
+            raise bad(f"rSig form {rform} is not a signature")
+        r = bytes(rvalue["x"]) if rform == "uncompressedP256" else bytes(rvalue)
+        s = bytes(sig[1]["sSig"])
+        issuer_kind, issuer_value = value["issuer"]
+        if issuer_kind == "self":
+            if issuer_value != "sha256":
+                raise bad("self-signed certificates must use sha256")
+            issuer_digest = None
+            issuer_len = 2
+        elif issuer_kind == "sha256AndDigest":
+            issuer_digest = bytes(issuer_value)
+            issuer_len = 9
+        else:
+            raise bad(f"issuer {issuer_kind} is not supported")
+        tbs = value["toBeSigned"]
+        vki_kind, vki = tbs["verifyKeyIndicator"]
+        if vki_kind != "verificationKey" or vki[0] != "ecdsaNistP256":
+            raise bad("verifyKeyIndicator must be an ecdsaNistP256 verificationKey")
+        if vki[1][0] not in ("compressed-y-0", "compressed-y-1"):
+            raise bad("the verification key must be a compressed point (canonical form)")
+        try:
+            public_key = load_point(*vki[1])
+        except ValueError as exc:
+            raise bad(f"verification key: {exc}") from None
+        if "region" in tbs:
+            raise bad("certificates of this profile carry no region")
+        if "appPermissions" not in tbs and "certIssuePermissions" not in tbs:
+            raise bad("neither appPermissions nor certIssuePermissions present")
+        psid_ssps: dict[int, bytes | None] = {}
+        for entry in tbs.get("appPermissions", []):
+            if entry["psid"] in psid_ssps:
+                raise bad(f"PSID {entry['psid']} appears twice in appPermissions")
+            ssp = entry.get("ssp")
+            psid_ssps[entry["psid"]] = None if ssp is None else bytes(ssp[1])
+        issue = tuple(
+            IssuePermission(
+                psids=_ranges(g["subjectPermissions"]),
+                min_chain_length=g.get("minChainLength", 1),
+                chain_length_range=g.get("chainLengthRange", 0),
+                app=bool(g.get("eeType", (b"\x80", 1))[0][0] & 0x80),
+            )
+            for g in tbs.get("certIssuePermissions", [])
+        )
+        period = tbs["validityPeriod"]
+        unit, count = period["duration"]
+        start = period["start"]
+        end = start + int(count * DURATION_SECONDS[unit])
+        station_id = None
+        name = None
+        id_kind, id_value = tbs["id"]
+        if id_kind == "binaryId":
+            if len(id_value) != 4:
+                raise bad("binaryId must be the 4-octet station ID")
+            station_id = int.from_bytes(id_value, "big")
+        elif id_kind == "name":
+            name = id_value
+        sig_len = _SIG_LEN[rform]
+        tbs_octets = coer[3 + issuer_len : len(coer) - sig_len]
+        return cls(
+            coer=coer,
+            value=value,
+            tbs_octets=tbs_octets,
+            hashed_id8=hashed_id8(coer),
+            hashed_id3=hashed_id3(coer),
+            public_key=public_key,
+            issuer_digest=issuer_digest,
+            validity=(start, end),
+            psid_ssps=psid_ssps,
+            issue_permissions=issue,
+            station_id=station_id,
+            name=name,
+            signature=(r, s),
+        )
+
+    def describe(self) -> dict[str, Any]:
+        """A JSON-ready summary."""
+        return {
+            "hashedId8": self.hashed_id8.hex(),
+            "issuer": "self" if self.issuer_digest is None else self.issuer_digest.hex(),
+            "stationId": self.station_id,
+            "name": self.name,
+            "validity": {"start": self.validity[0], "end": self.validity[1]},
+            "appPermissions": {str(p): (s.hex() if s is not None else None) for p, s in self.psid_ssps.items()},
+            "ca": self.is_ca,
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class Credential:
+    """What a station signs with: its certificate and the matching private key."""
+
+    certificate: Certificate
+    private_key: ec.EllipticCurvePrivateKey = field(repr=False)
+
+    @property
+    def hashed_id8(self) -> bytes:
+        return self.certificate.hashed_id8
+
+    @property
+    def station_id(self) -> int | None:
+        return self.certificate.station_id
+
+
+def issue_certificate(
+    *,
+    subject_key: ec.EllipticCurvePublicKey,
+    issuer: Credential | None,
+    self_key: ec.EllipticCurvePrivateKey | None = None,
+    start: int,
+    duration: tuple[str, int],
+    station_id: int | None = None,
+    name: str | None = None,
+    app_permissions: Mapping[int, bytes | None] | None = None,
+    cert_issue_permissions: Sequence[dict[str, Any]] | None = None,
+    crl_series: int = 0,
+    craca_id: bytes = b"\x00\x00\x00",
+    deterministic: bool = True,
+) -> Certificate:
+    """Issue an explicit certificate.
+
+    ``issuer`` None makes it self-signed with ``self_key`` (the subject's
+    private key).  ``station_id`` binds an aircraft (CertificateId binaryId,
+    4 octets big-endian) [PKI-003]; otherwise ``name`` (Hostname) is used.
+    ``app_permissions`` maps PSID -> SSP octets (bitmapSsp) or None.
+    """
+    if station_id is not None:
+        cert_id: tuple[str, Any] = ("binaryId", int(station_id).to_bytes(4, "big"))
+    elif name is not None:
+        cert_id = ("name", name)
+    else:
+        cert_id = ("none", None)
+    tbs: dict[str, Any] = {
+        "id": cert_id,
+        "cracaId": craca_id,
+        "crlSeries": crl_series,
+        "validityPeriod": {"start": start, "duration": duration},
+        "verifyKeyIndicator": ("verificationKey", ("ecdsaNistP256", compress_point(subject_key))),
+    }
+    if app_permissions:
+        entries = []
+        for psid, ssp in sorted(app_permissions.items()):
+            entry: dict[str, Any] = {"psid": psid}
+            if ssp is not None:
+                entry["ssp"] = ("bitmapSsp", bytes(ssp))
+            entries.append(entry)
+        tbs["appPermissions"] = entries
+    if cert_issue_permissions:
+        tbs["certIssuePermissions"] = list(cert_issue_permissions)
+    tbs_octets = _oer.encode("ToBeSignedCertificate", tbs)
+    if issuer is None:
+        if self_key is None:
+            raise ValueError("a self-signed certificate needs self_key")
+        r, s = sign_1609(self_key, tbs_octets, b"", deterministic=deterministic)
+        issuer_id: tuple[str, Any] = ("self", "sha256")
+    else:
+        r, s = sign_1609(issuer.private_key, tbs_octets, issuer.certificate.coer, deterministic=deterministic)
+        issuer_id = ("sha256AndDigest", issuer.certificate.hashed_id8)
+    value = {
+        "version": 3,
+        "type": "explicit",
+        "issuer": issuer_id,
+        "toBeSigned": tbs,
+        "signature": ("ecdsaNistP256Signature", {"rSig": ("x-only", r), "sSig": s}),
+    }
+    coer = _oer.encode("Certificate", value)
+    cert = Certificate.from_bytes(coer)
+    if cert.tbs_octets != tbs_octets:  # the slicing and the encoder must agree
+        raise AssertionError("toBeSigned slicing disagrees with the encoder")
+    return cert

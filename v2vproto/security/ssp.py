@@ -1,0 +1,87 @@
+"""Service specific permissions (SSP) of the v2vproto PSID [PKI-010].
+
+The SSP is a 1609.2 ``BitmapSsp`` of two octets:
+
+* octet 0: SSP format version, :data:`SSP_VERSION` (1);
+* octet 1: a bitmap whose bit *i* (bit 0 = most significant bit) grants the
+  coordination function with ``TacticalFunction`` enumeration index *i*:
+  yieldPass, admission, sequencing, rejoin, release, priority, contingency,
+  hazardClear.
+
+Beacons need no SSP bit: holding the PSID permits beaconing.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+__all__ = [
+    "ALL_FUNCTIONS",
+    "BASIC_FUNCTIONS",
+    "FUNCTIONS",
+    "OPERATOR_FUNCTIONS",
+    "SSP_VERSION",
+    "make_ssp",
+    "make_ssp_range",
+    "ssp_functions",
+    "ssp_permits",
+]
+
+SSP_VERSION = 1
+
+#: TacticalFunction in enumeration order (asn1/V2V-Tactical.asn).
+FUNCTIONS: tuple[str, ...] = (
+    "yieldPass",
+    "admission",
+    "sequencing",
+    "rejoin",
+    "release",
+    "priority",
+    "contingency",
+    "hazardClear",
+)
+ALL_FUNCTIONS = frozenset(FUNCTIONS)
+#: Functions reserved to authorized operators [PKI-011].
+OPERATOR_FUNCTIONS = frozenset({"priority", "contingency"})
+#: What every ticket of the test PKI may assert.
+BASIC_FUNCTIONS = ALL_FUNCTIONS - OPERATOR_FUNCTIONS
+
+
+def _bit(name: str) -> int:
+    try:
+        index = FUNCTIONS.index(name)
+    except ValueError:
+        raise ValueError(f"unknown coordination function {name!r}") from None
+    return 0x80 >> index
+
+
+def make_ssp(functions: Iterable[str]) -> bytes:
+    """The SSP octets granting ``functions``."""
+    bitmap = 0
+    for name in functions:
+        bitmap |= _bit(name)
+    return bytes((SSP_VERSION, bitmap))
+
+
+def ssp_functions(ssp: bytes | None) -> frozenset[str]:
+    """The functions an SSP grants (empty for a missing or unknown-version SSP)."""
+    if not ssp or len(ssp) != 2 or ssp[0] != SSP_VERSION:
+        return frozenset()
+    return frozenset(name for name in FUNCTIONS if ssp[1] & _bit(name))
+
+
+def ssp_permits(ssp: bytes | None, function_name: str) -> bool:
+    """Whether an SSP grants the coordination function ``function_name``."""
+    if not ssp or len(ssp) != 2 or ssp[0] != SSP_VERSION:
+        return False
+    return bool(ssp[1] & _bit(function_name))
+
+
+def make_ssp_range(allowed: Iterable[str]) -> tuple[bytes, bytes]:
+    """A BitmapSspRange (sspValue, sspBitmask) letting a CA issue any subset of
+    ``allowed`` and nothing else: the version octet is fixed, and every function
+    outside ``allowed`` is fixed to 0."""
+    allowed_bits = 0
+    for name in allowed:
+        allowed_bits |= _bit(name)
+    return bytes((SSP_VERSION, 0)), bytes((0xFF, 0xFF & ~allowed_bits))
