@@ -16,14 +16,48 @@ from asn1tools.codecs import oer as _oer
 
 from ..codec import DecodeError, security
 
-__all__ = ["decode_prefix", "encode"]
+__all__ = ["decode_prefix", "encode", "spec"]
+
+_patched = False
+
+
+def _fix_bit_string_defaults(root: Any) -> None:
+    """asn1tools turns ``EndEntityType DEFAULT {app}`` into a 1-bit value
+    although EndEntityType is SIZE (8), so a decoded default then fails the
+    type's own constraint.  Set the default to the 8-bit value {app} =
+    '10000000'B everywhere it occurs in the compiled types."""
+    seen: set[int] = set()
+    stack = [root]
+    while stack:
+        obj = stack.pop()
+        if id(obj) in seen or not hasattr(obj, "__dict__"):
+            continue
+        seen.add(id(obj))
+        if getattr(obj, "name", None) == "eeType" and getattr(obj, "default", None) == (b"\x80", 1):
+            obj.default = (b"\x80", 8)
+        for attr in vars(obj).values():
+            if isinstance(attr, (list, tuple)):
+                stack.extend(attr)
+            elif isinstance(attr, dict):
+                stack.extend(attr.values())
+            elif hasattr(attr, "__dict__") and type(attr).__module__.startswith("asn1tools"):
+                stack.append(attr)
+
+
+def spec() -> Any:
+    """The compiled OER security specification (with the default fix applied)."""
+    global _patched
+    compiled = security().spec
+    if not _patched:
+        for compiled_type in compiled._types.values():
+            _fix_bit_string_defaults(compiled_type._type)
+        _patched = True
+    return compiled
 
 
 def decode_prefix(type_name: str, data: bytes) -> tuple[Any, int]:
     """Decode one ``type_name`` from the start of ``data``: (value, octets used)."""
-    codec = security()
-    spec = codec.spec
-    compiled = spec._types.get(type_name)
+    compiled = spec()._types.get(type_name)
     if compiled is None:
         raise DecodeError("unknown ASN.1 type", type_name=type_name, rule="ENC-001")
     if not data:
@@ -43,4 +77,5 @@ def decode_prefix(type_name: str, data: bytes) -> tuple[Any, int]:
 
 def encode(type_name: str, value: Any) -> bytes:
     """Canonical OER of ``value`` (the codec's checked encode)."""
+    spec()
     return security().encode(type_name, value)

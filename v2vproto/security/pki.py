@@ -1,0 +1,215 @@
+"""A deterministic test PKI on disk [PKI-030], [PKI-031].
+
+``init_pki(dir)`` writes a root CA (self-signed), one authorization CA and N
+aircraft authorization tickets, every private key derived from a seed (so the
+same seed gives the same bytes), and a ``pki.json`` manifest::
+
+    DIR/pki.json
+    DIR/root.oer   DIR/root.key.pem
+    DIR/aa.oer     DIR/aa.key.pem
+    DIR/aircraft/<stationId>.oer   DIR/aircraft/<stationId>.key.pem
+
+Certificates are COER, keys PKCS#8 PEM (unencrypted: test material only).
+Operators' tickets carry every coordination function; the others lack
+PRIORITY and CONTINGENCY [PKI-011].
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+from cryptography.hazmat.primitives import serialization
+
+from ..reasons import Reason
+from .certificates import Certificate, Credential, group_permissions, issue_certificate
+from .crypto import private_key_from_seed
+from .envelope import DEFAULT_PSID
+from .errors import SecurityError
+from .ssp import ALL_FUNCTIONS, BASIC_FUNCTIONS, FUNCTIONS, SSP_VERSION, make_ssp
+from .time import unix_to_time32
+
+__all__ = ["DEFAULT_SEED", "PkiError", "PkiInfo", "init_pki", "load_ca_credential", "load_credential", "load_manifest"]
+
+DEFAULT_SEED = "v2vproto-test-pki"
+MANIFEST = "pki.json"
+#: Default aircraft station IDs are FIRST_STATION_ID, FIRST_STATION_ID + 1, ...
+FIRST_STATION_ID = 1001
+
+
+class PkiError(SecurityError):
+    """A PKI directory cannot be created or read."""
+
+
+@dataclass(frozen=True)
+class PkiInfo:
+    """What :func:`init_pki` made."""
+
+    path: Path
+    manifest: dict[str, Any]
+    root: Credential
+    aa: Credential
+    aircraft: dict[int, Credential]
+
+
+def _pem(cred: Credential) -> bytes:
+    return cred.private_key.private_bytes(
+        serialization.Encoding.PEM, serialization.PrivateFormat.PKCS8, serialization.NoEncryption()
+    )
+
+
+def _start_of_year() -> int:
+    now = datetime.now(timezone.utc)
+    return unix_to_time32(datetime(now.year, 1, 1, tzinfo=timezone.utc).timestamp())
+
+
+def init_pki(
+    directory: str | Path,
+    *,
+    n_aircraft: int = 4,
+    operators: Iterable[int] | None = None,
+    seed: str = DEFAULT_SEED,
+    psid: int = DEFAULT_PSID,
+    start: int | None = None,
+    station_ids: Iterable[int] | None = None,
+    force: bool = False,
+) -> PkiInfo:
+    """Create a test PKI in ``directory`` (see the module docstring).
+
+    ``operators`` are the station IDs whose tickets grant PRIORITY and
+    CONTINGENCY (default: the first aircraft).  ``start`` is the Time32 at which
+    every certificate becomes valid (default: 1 January of the current year,
+    UTC); the root is valid 10 years, the authorization CA 5, tickets 2.
+    Refuses a non-empty directory unless ``force``.
+    """
+    base = Path(directory)
+    if base.exists() and not base.is_dir():
+        raise PkiError(Reason.INVALID_INPUT, f"{base}: not a directory", "PKI-031")
+    if base.exists() and any(base.iterdir()) and not force:
+        raise PkiError(Reason.INVALID_INPUT, f"{base}: exists and is not empty (use --force to overwrite)", "PKI-031")
+    ids = list(station_ids) if station_ids is not None else [FIRST_STATION_ID + i for i in range(n_aircraft)]
+    if len(set(ids)) != len(ids) or any(not 0 <= i <= 0xFFFFFFFF for i in ids):
+        raise PkiError(Reason.INVALID_INPUT, "station IDs must be distinct 32-bit values", "PKI-003")
+    ops = set(ids[:1] if operators is None else operators)
+    unknown = ops - set(ids)
+    if unknown:
+        raise PkiError(Reason.INVALID_INPUT, f"operators {sorted(unknown)} are not aircraft of this PKI", "PKI-011")
+    t0 = _start_of_year() if start is None else int(start)
+
+    root_key = private_key_from_seed(seed, "root")
+    root_cert = issue_certificate(
+        subject_key=root_key.public_key(),
+        issuer=None,
+        self_key=root_key,
+        start=t0,
+        duration=("years", 10),
+        name="v2vproto test root CA",
+        cert_issue_permissions=[group_permissions({psid: None}, min_chain_length=2)],
+    )
+    root = Credential(root_cert, root_key)
+    aa_key = private_key_from_seed(seed, "aa")
+    aa_range = (bytes((SSP_VERSION, 0)), b"\xff\x00")  # version fixed, any function
+    aa_cert = issue_certificate(
+        subject_key=aa_key.public_key(),
+        issuer=root,
+        start=t0,
+        duration=("years", 5),
+        name="v2vproto test authorization CA",
+        cert_issue_permissions=[group_permissions({psid: aa_range})],
+    )
+    aa = Credential(aa_cert, aa_key)
+    aircraft: dict[int, Credential] = {}
+    for sid in ids:
+        key = private_key_from_seed(seed, f"aircraft-{sid}")
+        functions = ALL_FUNCTIONS if sid in ops else BASIC_FUNCTIONS
+        cert = issue_certificate(
+            subject_key=key.public_key(),
+            issuer=aa,
+            start=t0,
+            duration=("years", 2),
+            station_id=sid,
+            app_permissions={psid: make_ssp(functions)},
+        )
+        aircraft[sid] = Credential(cert, key)
+
+    (base / "aircraft").mkdir(parents=True, exist_ok=True)
+
+    def write(name: str, cred: Credential) -> dict[str, str]:
+        (base / f"{name}.oer").write_bytes(cred.certificate.coer)
+        (base / f"{name}.key.pem").write_bytes(_pem(cred))
+        return {"certificate": f"{name}.oer", "key": f"{name}.key.pem", "hashedId8": cred.hashed_id8.hex()}
+
+    manifest: dict[str, Any] = {
+        "format": "v2vproto-pki/1",
+        "seed": seed,
+        "psid": psid,
+        "start": t0,
+        "sspFormat": {"version": SSP_VERSION, "bits": list(FUNCTIONS)},
+        "root": {"name": root_cert.name, **write("root", root)},
+        "cas": [{"name": "aa", "role": "authorization CA", "issuer": root.hashed_id8.hex(), **write("aa", aa)}],
+        "aircraft": [],
+    }
+    for sid, cred in aircraft.items():
+        entry = write(f"aircraft/{sid}", cred)
+        manifest["aircraft"].append(
+            {
+                "stationId": sid,
+                "operator": sid in ops,
+                "functions": [f for f in FUNCTIONS if f in (ALL_FUNCTIONS if sid in ops else BASIC_FUNCTIONS)],
+                "ssp": make_ssp(ALL_FUNCTIONS if sid in ops else BASIC_FUNCTIONS).hex(),
+                "issuer": aa.hashed_id8.hex(),
+                "validity": list(cred.certificate.validity),
+                **entry,
+            }
+        )
+    (base / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n", encoding="utf-8")
+    return PkiInfo(base, manifest, root, aa, aircraft)
+
+
+def load_manifest(directory: str | Path) -> dict[str, Any]:
+    """The ``pki.json`` of a PKI directory."""
+    path = Path(directory) / MANIFEST
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise PkiError(Reason.INVALID_INPUT, f"{path}: no such file (not a PKI directory?)", "PKI-031") from None
+    except ValueError as exc:
+        raise PkiError(Reason.INVALID_INPUT, f"{path}: not JSON ({exc})", "PKI-031") from None
+
+
+def _load(base: Path, entry: dict[str, Any]) -> Credential:
+    try:
+        cert = Certificate.from_bytes((base / entry["certificate"]).read_bytes())
+        key = serialization.load_pem_private_key((base / entry["key"]).read_bytes(), password=None)
+    except (OSError, KeyError, ValueError) as exc:
+        raise PkiError(Reason.INVALID_INPUT, f"cannot load credential: {exc}", "PKI-031") from None
+    from cryptography.hazmat.primitives.asymmetric import ec
+
+    if not isinstance(key, ec.EllipticCurvePrivateKey):
+        raise PkiError(Reason.INVALID_INPUT, "key is not an EC private key", "PKI-031")
+    return Credential(cert, key)
+
+
+def load_credential(directory: str | Path, station_id: int) -> Credential:
+    """The certificate and private key of aircraft ``station_id``."""
+    base = Path(directory)
+    for entry in load_manifest(base)["aircraft"]:
+        if entry["stationId"] == station_id:
+            return _load(base, entry)
+    raise PkiError(Reason.CERTIFICATE_NOT_FOUND, f"station {station_id} is not in {base / MANIFEST}", "PKI-031")
+
+
+def load_ca_credential(directory: str | Path, name: str = "aa") -> Credential:
+    """A CA credential of the PKI: ``root`` or ``aa``."""
+    base = Path(directory)
+    manifest = load_manifest(base)
+    if name == "root":
+        return _load(base, manifest["root"])
+    for entry in manifest.get("cas", []):
+        if entry["name"] == name:
+            return _load(base, entry)
+    raise PkiError(Reason.CERTIFICATE_NOT_FOUND, f"no CA named {name!r}", "PKI-031")
