@@ -70,3 +70,11 @@ class Reason(enum.IntEnum):
     DEGRADED_SPOOFING_SUSPECTED = 502
     DEGRADED_LOW_CONFIDENCE = 503
     DEGRADED_LOW_ACCURACY = 504
+
+    # -- appended by the reference station (spec/station.md) -----------------
+    COMMITMENT_VALIDITY_TOO_LONG = 408  # validity window longer than the configured bound
+    TRANSACTION_TABLE_FULL = 409  # no room for a new transaction (none terminal to evict)
+
+    # -- send side (6xx): local errors of the station's own transmit path -----
+    BEACON_RATE_EXCEEDED = 600  # a beacon sooner than the minimum interval after the last
+    NO_CREDENTIAL = 601  # the station has no signing credential
