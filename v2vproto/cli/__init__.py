@@ -24,6 +24,7 @@ from ._common import CliError, ExitCode, err
 COMMANDS = [
     "encode",
     "decode",
+    "wireshark",
 ]
 
 DESCRIPTION = """\
