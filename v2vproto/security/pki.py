@@ -33,7 +33,7 @@ from .errors import SecurityError
 from .ssp import ALL_FUNCTIONS, BASIC_FUNCTIONS, FUNCTIONS, SSP_VERSION, make_ssp
 from .time import unix_to_time32
 
-__all__ = ["DEFAULT_SEED", "PkiError", "PkiInfo", "init_pki", "load_ca_credential", "load_credential", "load_manifest"]
+__all__ = ["DEFAULT_SEED", "BuiltPki", "PkiError", "PkiInfo", "build_pki", "init_pki", "load_ca_credential", "load_credential", "load_manifest"]
 
 DEFAULT_SEED = "v2vproto-test-pki"
 MANIFEST = "pki.json"
@@ -91,6 +91,32 @@ def init_pki(
         raise PkiError(Reason.INVALID_INPUT, f"{base}: not a directory", "PKI-031")
     if base.exists() and any(base.iterdir()) and not force:
         raise PkiError(Reason.INVALID_INPUT, f"{base}: exists and is not empty (use --force to overwrite)", "PKI-031")
+    return _write(base, build_pki(n_aircraft=n_aircraft, operators=operators, seed=seed, psid=psid, start=start, station_ids=station_ids))
+
+
+@dataclass(frozen=True)
+class BuiltPki:
+    """A test PKI in memory (what :func:`build_pki` returns)."""
+
+    seed: str
+    psid: int
+    start: int
+    operators: frozenset[int]
+    root: Credential
+    aa: Credential
+    aircraft: dict[int, Credential]
+
+
+def build_pki(
+    *,
+    n_aircraft: int = 4,
+    operators: Iterable[int] | None = None,
+    seed: str = DEFAULT_SEED,
+    psid: int = DEFAULT_PSID,
+    start: int | None = None,
+    station_ids: Iterable[int] | None = None,
+) -> BuiltPki:
+    """The credentials of a test PKI, in memory (see :func:`init_pki`)."""
     ids = list(station_ids) if station_ids is not None else [FIRST_STATION_ID + i for i in range(n_aircraft)]
     if len(set(ids)) != len(ids) or any(not 0 <= i <= 0xFFFFFFFF for i in ids):
         raise PkiError(Reason.INVALID_INPUT, "station IDs must be distinct 32-bit values", "PKI-003")
@@ -135,7 +161,13 @@ def init_pki(
             app_permissions={psid: make_ssp(functions)},
         )
         aircraft[sid] = Credential(cert, key)
+    return BuiltPki(seed, psid, t0, frozenset(ops), root, aa, aircraft)
 
+
+def _write(base: Path, built: BuiltPki) -> PkiInfo:
+    seed, psid, t0, ops = built.seed, built.psid, built.start, built.operators
+    root, aa, aircraft = built.root, built.aa, built.aircraft
+    root_cert = root.certificate
     (base / "aircraft").mkdir(parents=True, exist_ok=True)
 
     def write(name: str, cred: Credential) -> dict[str, str]:
