@@ -24,6 +24,9 @@ from ._common import CliError, ExitCode, err
 COMMANDS = [
     "encode",
     "decode",
+    "pki",
+    "sign",
+    "verify",
     "wireshark",
 ]
 

@@ -99,6 +99,10 @@ def decode_frame(type_name: str, data: bytes) -> dict[str, Any]:
     """Decode one frame into the JSON-ready record ``--json`` prints."""
     from .. import codec
 
+    if type_name == "V2vPdu" and data[:1] == b"\x03":  # an Ieee1609Dot2Data, not a V2vPdu [SEC-002]
+        from .cmd_verify import decode_signed_record
+
+        return decode_signed_record(data)
     record: dict[str, Any] = {"length": len(data)}
     try:
         if type_name == "V2vPdu":
