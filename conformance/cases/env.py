@@ -1,0 +1,190 @@
+"""The suite's environment: time origin, test PKIs, identities, and a frame
+factory that signs what a case needs.
+
+Everything is derived from fixed seeds and fixed times, so the same catalog
+is built byte for byte on every machine (deterministic ECDSA where the
+``cryptography`` build offers it; the oracle's answers do not depend on the
+signature bytes either way).
+
+Stations:
+
+* **1001** is the implementation under test (its own identity);
+* **1002** (an operator: every coordination function) and **1003**, **1004**
+  (basic functions) are trusted peers;
+* **1005** holds a ticket that expired before the suite's time origin,
+  **1006** one that is not yet valid (each from its own trusted root);
+* **1007** holds a ticket whose SSP is of an unknown version (grants nothing);
+* the *rogue* PKI re-issues 1002 under a root nobody trusts.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+from functools import cache
+from typing import Any
+
+from cryptography.hazmat.primitives import serialization
+
+from v2vproto import codec, messages
+from v2vproto.security import Credential, issue_certificate, sign_data
+from v2vproto.security.pki import BuiltPki, build_pki
+from v2vproto.security.time import iso_to_time64, ms_to_time64, time64_to_time32
+
+from ..protocol import b64encode
+
+__all__ = ["IUT_ID", "OPERATOR", "PEER", "PEER2", "T0", "Environment", "environment"]
+
+#: The suite's time origin: 2026-06-01T12:00:00Z as Time64 (µs).
+T0 = ms_to_time64(messages.EXAMPLE_TIME_MS)
+MS = 1000
+S = 1_000_000
+
+IUT_ID = 1001
+OPERATOR = 1002
+PEER = 1003
+PEER2 = 1004
+EXPIRED_ID = 1005
+FUTURE_ID = 1006
+BAD_SSP_ID = 1007
+
+SEED = "v2vproto-conformance"
+
+
+def _t32(iso: str) -> int:
+    return time64_to_time32(iso_to_time64(iso))
+
+
+def _pem(cred: Credential) -> str:
+    return cred.private_key.private_bytes(
+        serialization.Encoding.PEM, serialization.PrivateFormat.PKCS8, serialization.NoEncryption()
+    ).decode("ascii")
+
+
+@dataclass
+class Environment:
+    main: BuiltPki
+    expired: BuiltPki
+    future: BuiltPki
+    rogue: BuiltPki
+    credentials: dict[int, Credential]
+    rogue_credentials: dict[int, Credential] = field(default_factory=dict)
+
+    # -- configure ------------------------------------------------------------
+    def configure(self, parameters: dict[str, Any], time: int = T0) -> dict[str, Any]:
+        """The fields of the ``configure`` request [IUT-012]."""
+        anchors = [self.main.root, self.expired.root, self.future.root]
+        known = [self.main.aa, self.expired.aa, self.future.aa, self.rogue.aa, self.rogue.root]
+        known += [c for sid, c in sorted(self.credentials.items()) if sid != IUT_ID]
+        me = self.credentials[IUT_ID]
+        return {
+            "time": time,
+            "trustAnchors": [b64encode(c.certificate.coer) for c in anchors],
+            "certificates": [b64encode(c.certificate.coer) for c in known],
+            "identity": {"stationId": IUT_ID, "certificate": b64encode(me.certificate.coer), "privateKey": _pem(me)},
+            "parameters": dict(parameters),
+        }
+
+    # -- messages -------------------------------------------------------------
+    def beacon_value(self, sender: int, t: int, seq: int, **overrides: Any) -> tuple[str, dict[str, Any]]:
+        """A valid beacon of ``sender`` generated at Time64 ``t``."""
+        ms = t // MS
+        kind, body = messages.example_beacon(generationTime=ms, stationId=sender, sequenceNumber=seq)
+        body["authority"]["validUntil"] = ms + 2_000
+        body["awareness"]["tracks"] = [tr for tr in body["awareness"]["tracks"] if tr.get("stationId") != sender]
+        for key, value in overrides.items():
+            _set_path(body, key, value)
+        return kind, body
+
+    def coordination_value(
+        self,
+        lifecycle: str,
+        sender: int,
+        t: int,
+        seq: int,
+        *,
+        initiator: int | None = None,
+        txid: int = 7,
+        function: str = "yieldPass",
+        participants: tuple[int, ...] = (OPERATOR, IUT_ID),
+        validity_ms: int = 5_000,
+        not_before: int | None = None,
+        **overrides: Any,
+    ) -> tuple[str, dict[str, Any]]:
+        ms = t // MS
+        initiator = sender if initiator is None else initiator
+        kind, body = messages.example_coordination(lifecycle, function, generationTime=ms)
+        nb = ms if not_before is None else not_before // MS
+        body.update(
+            sender=sender,
+            sequenceNumber=seq,
+            initiator=initiator,
+            transactionId=txid,
+            participants=list(participants),
+            validity={"notBefore": nb, "notAfter": nb + validity_ms},
+        )
+        if function == "yieldPass" and "parameters" in body:
+            body["parameters"] = ("yieldPass", {**body["parameters"][1], "yielder": participants[-1], "passer": participants[0]})
+        for key, value in overrides.items():
+            _set_path(body, key, value)
+        return kind, body
+
+    # -- frames ---------------------------------------------------------------
+    def sign(
+        self,
+        value: tuple[str, dict[str, Any]] | bytes,
+        signer_id: int,
+        t: int,
+        *,
+        signer: str = "digest",
+        rogue: bool = False,
+        **kwargs: Any,
+    ) -> bytes:
+        """Encode (if a value) and sign with ``signer_id``'s credential,
+        envelope generation time ``t``."""
+        payload = value if isinstance(value, bytes) else codec.encode_pdu(value)
+        cred = (self.rogue_credentials if rogue else self.credentials)[signer_id]
+        return sign_data(payload, credential=cred, generation_time=t, signer=signer, **kwargs)
+
+    def beacon(self, sender: int, t: int, seq: int, *, signer_id: int | None = None, signer: str = "digest", envelope_time: int | None = None, **overrides: Any) -> bytes:
+        value = self.beacon_value(sender, t, seq, **overrides)
+        return self.sign(value, sender if signer_id is None else signer_id, t if envelope_time is None else envelope_time, signer=signer)
+
+    def coordination(self, lifecycle: str, sender: int, t: int, seq: int, *, signer_id: int | None = None, signer: str = "digest", **kw: Any) -> bytes:
+        value = self.coordination_value(lifecycle, sender, t, seq, **kw)
+        return self.sign(value, sender if signer_id is None else signer_id, t, signer=signer)
+
+
+def _set_path(body: dict[str, Any], path: str, value: Any) -> None:
+    """Set ``a.b.c`` (written ``a__b__c`` in keyword arguments) in a nested dict."""
+    parts = path.replace("__", ".").split(".")
+    target = body
+    for p in parts[:-1]:
+        target = target[p]
+    target[parts[-1]] = copy.deepcopy(value)
+
+
+@cache
+def environment() -> Environment:
+    """The suite's environment (built once per process)."""
+    main = build_pki(seed=SEED, start=_t32("2026-01-01T00:00:00Z"), station_ids=[IUT_ID, OPERATOR, PEER, PEER2], operators=[OPERATOR])
+    expired = build_pki(seed=SEED + "-expired", start=_t32("2023-01-01T00:00:00Z"), station_ids=[EXPIRED_ID], operators=[])
+    future = build_pki(seed=SEED + "-future", start=_t32("2027-01-01T00:00:00Z"), station_ids=[FUTURE_ID], operators=[])
+    rogue = build_pki(seed=SEED + "-rogue", start=_t32("2026-01-01T00:00:00Z"), station_ids=[OPERATOR], operators=[OPERATOR])
+    creds: dict[int, Credential] = dict(main.aircraft)
+    creds[EXPIRED_ID] = expired.aircraft[EXPIRED_ID]
+    creds[FUTURE_ID] = future.aircraft[FUTURE_ID]
+    # a ticket whose SSP has an unknown format version: it grants no function [PKI-012]
+    from v2vproto.security.crypto import private_key_from_seed
+
+    key = private_key_from_seed(SEED, f"aircraft-{BAD_SSP_ID}")
+    cert = issue_certificate(
+        subject_key=key.public_key(),
+        issuer=main.aa,
+        start=main.start,
+        duration=("years", 2),
+        station_id=BAD_SSP_ID,
+        app_permissions={main.psid: bytes((2, 0xFF))},
+    )
+    creds[BAD_SSP_ID] = Credential(cert, key)
+    return Environment(main, expired, future, rogue, creds, {OPERATOR: rogue.aircraft[OPERATOR]})

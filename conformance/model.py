@@ -1,0 +1,151 @@
+"""The data of the suite: cases, steps, verdicts and results.
+
+A :class:`Case` is a deterministic trace of IUT-protocol requests
+(:class:`Step`) with the oracle's answer to each; a :class:`Result` is what
+one IUT did with it.  Cases are independent (each starts with ``reset`` and
+``configure``) and results are plain data, so runs can be split across
+processes and merged.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+__all__ = ["Case", "Exchange", "Result", "Step", "Verdict", "WORST_FIRST"]
+
+
+class Verdict(str, enum.Enum):
+    """Case verdicts [IUT-020]."""
+
+    PASS = "PASS"
+    FAIL = "FAIL"
+    INCONCLUSIVE = "INCONCLUSIVE"
+    ERROR = "ERROR"
+    UNSUPPORTED = "UNSUPPORTED"
+    NON_STRICT = "NON-STRICT"
+
+    @property
+    def bad(self) -> bool:
+        """Whether this verdict makes the run exit non-zero."""
+        return self in (Verdict.FAIL, Verdict.ERROR, Verdict.INCONCLUSIVE)
+
+
+WORST_FIRST = (Verdict.ERROR, Verdict.FAIL, Verdict.INCONCLUSIVE, Verdict.NON_STRICT, Verdict.UNSUPPORTED, Verdict.PASS)
+
+#: Step roles: a preamble sets up the condition under test (a mismatch makes
+#: the case INCONCLUSIVE); a test step is what the case checks; a check step
+#: reads the belief afterwards (both make it FAIL).
+ROLES = ("preamble", "test", "check")
+
+
+@dataclass(frozen=True)
+class Step:
+    """One request of a case's trace (without ``id``) and the oracle's answer."""
+
+    op: str
+    fields: dict[str, Any]
+    role: str = "test"
+    note: str = ""
+    #: transmit-side checks applied to the frames of a ``trigger`` step
+    tx_checks: tuple[str, ...] = ()
+    #: the oracle's response (``id`` removed), filled at catalog build time
+    expected: dict[str, Any] | None = None
+
+    def request(self) -> dict[str, Any]:
+        return {"op": self.op, **self.fields}
+
+
+@dataclass(frozen=True)
+class Case:
+    id: str
+    family: str
+    rules: tuple[str, ...]
+    description: str
+    steps: tuple[Step, ...]
+    #: capabilities (PICS) the case needs [IUT-011]
+    requires: tuple[str, ...] = ()
+    #: station parameters that differ from the suite's defaults
+    parameters: dict[str, Any] = field(default_factory=dict)
+
+    def with_steps(self, steps: tuple[Step, ...]) -> Case:
+        return replace(self, steps=steps)
+
+    def summary(self) -> dict[str, Any]:
+        return {
+            "id": self.id,
+            "family": self.family,
+            "rules": list(self.rules),
+            "requires": list(self.requires),
+            "description": self.description,
+            "steps": len(self.steps),
+        }
+
+    def describe(self) -> dict[str, Any]:
+        """The whole case as JSON-ready data (``v2v conformance list --json --steps``)."""
+        return {
+            **self.summary(),
+            "parameters": self.parameters,
+            "trace": [
+                {"role": s.role, "note": s.note, "request": s.request(), "expected": s.expected, "txChecks": list(s.tx_checks)}
+                for s in self.steps
+            ],
+        }
+
+
+@dataclass
+class Exchange:
+    """One request sent and what came back, for evidence."""
+
+    role: str
+    note: str
+    request: dict[str, Any]
+    expected: dict[str, Any] | None
+    observed: dict[str, Any] | None
+    outcome: str = "match"  # match, mismatch, non-strict, error
+    detail: str = ""
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "role": self.role,
+            "note": self.note,
+            "request": self.request,
+            "expected": self.expected,
+            "observed": self.observed,
+            "outcome": self.outcome,
+            "detail": self.detail,
+        }
+
+
+@dataclass
+class Result:
+    case_id: str
+    family: str
+    rules: tuple[str, ...]
+    description: str
+    verdict: Verdict
+    message: str = ""
+    duration: float = 0.0
+    #: the rule(s) violated, for FAIL and NON-STRICT
+    violated: tuple[str, ...] = ()
+    exchanges: list[Exchange] = field(default_factory=list)
+    stderr: str = ""
+
+    def to_json(self) -> dict[str, Any]:
+        body: dict[str, Any] = {
+            "id": self.case_id,
+            "family": self.family,
+            "rules": list(self.rules),
+            "description": self.description,
+            "verdict": self.verdict.value,
+            "message": self.message,
+            "durationSeconds": round(self.duration, 6),
+        }
+        if self.verdict not in (Verdict.PASS, Verdict.UNSUPPORTED):
+            body["evidence"] = {
+                "violated": list(self.violated),
+                "exchanges": [e.to_json() for e in self.exchanges],
+                "stderr": self.stderr,
+            }
+        return body
