@@ -169,7 +169,8 @@ class FrameError(FramingError):
 
     def __str__(self) -> str:
         where = f" at octet {self.offset}" if self.offset is not None else ""
-        return f"frame {self.index + 1}{where}: {self.message} [{self.rule}]"
+        frame = f"frame {self.index + 1}" if self.index >= 0 else "frame"
+        return f"{frame}{where}: {self.message} [{self.rule}]"
 
 
 class CaptureError(Exception):
