@@ -192,6 +192,18 @@ def sign_data(
 # -- parsing ------------------------------------------------------------------
 
 
+#: Certificate octets that decoded before (bounded), so that a sender's
+#: once-a-second certificate frame is not decoded again each time.
+_KNOWN_CERTIFICATES: dict[bytes, None] = {}
+_KNOWN_LIMIT = 1024
+
+
+def _remember_certificate(octets: bytes) -> None:
+    if len(_KNOWN_CERTIFICATES) >= _KNOWN_LIMIT:
+        _KNOWN_CERTIFICATES.pop(next(iter(_KNOWN_CERTIFICATES)))
+    _KNOWN_CERTIFICATES[octets] = None
+
+
 def _bad(detail: str, reason: Reason = Reason.INVALID_INPUT, rule: str = "SEC-002") -> EnvelopeError:
     return EnvelopeError(reason, detail, rule)
 
@@ -261,6 +273,13 @@ def parse_envelope(frame: bytes) -> SignedFrame:
         if count > 4:
             raise _bad("more than 4 signer certificates", Reason.CHAIN_WAS_TOO_LONG, "SEC-021")
         certs = []
+        # the common case, one certificate and an x-only signature: a certificate
+        # seen before is recognised by its octets without decoding it again
+        known = frame[pos : end - 66] if count == 1 and end - 66 > pos else None
+        if known is not None and known in _KNOWN_CERTIFICATES:
+            certs.append(known)
+            pos = end - 66
+            count = 0
         for _ in range(count):
             try:
                 _, used = _oer.decode_prefix("Certificate", frame[pos:])
@@ -268,6 +287,7 @@ def parse_envelope(frame: bytes) -> SignedFrame:
                 raise _bad(f"signer certificate does not decode: {exc.reason}", Reason.INVALID_CERTIFICATE) from None
             certs.append(frame[pos : pos + used])
             pos += used
+            _remember_certificate(certs[-1])
         signer_cert, extra = certs[0], tuple(certs[1:])
         digest = hashed_id8(signer_cert)
     elif tag == 0x82:
