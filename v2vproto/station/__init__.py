@@ -1,0 +1,62 @@
+"""The sans-IO reference station (spec/station.md).
+
+All instants are Time64 (TAI µs since 2004-01-01); configured durations are
+milliseconds.  See :mod:`.station` for the receive pipeline.
+"""
+
+from __future__ import annotations
+
+from .config import DEFAULT_CONFIG, StationConfig
+from .lifecycle import TERMINAL, TRANSITIONS, LifecycleError, Role, TxInput, TxState, transition
+from .neighbors import NeighborEntry
+from .peek import PayloadHeader, PeekError, peek_payload, rewrite_header
+from .sequence import seq_newer
+from .station import LocalProtocolError, ReferenceStation
+from .transactions import TransactionInfo
+from .verdict import (
+    AUTHORITY_LEVELS,
+    Event,
+    InteractionAborted,
+    InteractionCleared,
+    InteractionCommitted,
+    InteractionExpired,
+    InteractionProposed,
+    NeighborExpired,
+    NeighborUpdated,
+    ResponderCommitted,
+    TxKey,
+    Verdict,
+)
+
+__all__ = [
+    "AUTHORITY_LEVELS",
+    "DEFAULT_CONFIG",
+    "TERMINAL",
+    "TRANSITIONS",
+    "Event",
+    "InteractionAborted",
+    "InteractionCleared",
+    "InteractionCommitted",
+    "InteractionExpired",
+    "InteractionProposed",
+    "LifecycleError",
+    "LocalProtocolError",
+    "NeighborEntry",
+    "NeighborExpired",
+    "NeighborUpdated",
+    "PayloadHeader",
+    "PeekError",
+    "ReferenceStation",
+    "ResponderCommitted",
+    "Role",
+    "StationConfig",
+    "TransactionInfo",
+    "TxInput",
+    "TxKey",
+    "TxState",
+    "Verdict",
+    "peek_payload",
+    "rewrite_header",
+    "seq_newer",
+    "transition",
+]
