@@ -78,8 +78,10 @@ local ef_version = ProtoExpert.new("v2vproto.version.unknown", "Unknown V2vPdu p
     expert.group.PROTOCOL, expert.severity.WARN)
 local ef_wsmp = ProtoExpert.new("v2vproto.wsm.malformed", "WSMP headers do not parse (v2vproto rules WSM-001..007)",
     expert.group.MALFORMED, expert.severity.ERROR)
+local ef_dot2 = ProtoExpert.new("v2vproto.wsm.dot2_malformed", "WSM data is not a well-formed IEEE 1609.2 Ieee1609Dot2Data",
+    expert.group.MALFORMED, expert.severity.ERROR)
 v2v.experts = { ef_truncated, ef_version }
-v2v_wsm.experts = { ef_wsmp }
+v2v_wsm.experts = { ef_wsmp, ef_dot2 }
 
 v2v.prefs.psid = Pref.uint("PSID", DEFAULT_PSID, "WSMP / IEEE 1609.2 PSID of v2vproto frames")
 v2v.prefs.udp_port = Pref.uint("UDP port", DEFAULT_UDP_PORT, "UDP port of the WSMP-over-UDP test encapsulation")
@@ -158,6 +160,7 @@ function v2v.dissector(tvb, pinfo, tree)
     local pos = 8
     if nbits < pos + 2 then
         item:add_proto_expert_info(ef_truncated)
+        pinfo.cols.info:set("V2V (truncated V2vPdu)")
         return len
     end
     local ext = read_bits(tvb, pos, 1)
@@ -302,18 +305,30 @@ local ethertype_table = DissectorTable.get("ethertype")
 local wsmp_dissector = ethertype_table:get_dissector(ETHERTYPE_WSMP)
 local dot2_dissector = Dissector.get("ieee1609dot2.data")
 
+-- Wireshark's dissectors throw on malformed input; Dissector:call turns that
+-- into a Lua error (after marking the packet malformed).  Catch it so that a
+-- broken frame reads as malformed, not as a bug in this plugin.
+local function call_safely(dissector, tvb, pinfo, tree)
+    local ok, result = pcall(dissector.call, dissector, tvb, pinfo, tree)
+    if ok then return result end
+    return nil
+end
+
 function v2v_wsm.dissector(tvb, pinfo, tree)
-    local consumed = wsmp_dissector:call(tvb, pinfo, tree)
+    local consumed = call_safely(wsmp_dissector, tvb, pinfo, tree)
     local psid, off, wlen = parse_wsmp(tvb)
-    if not psid then
+    if not psid or not consumed then
         -- Wireshark's WSMP dissector has shown what it could; say why we stop.
         tree:add(v2v_wsm, tvb()):add_proto_expert_info(ef_wsmp)
-        return consumed
+        return tvb:len()
     end
     if psid ~= v2v.prefs.psid then return consumed end
     local data = tvb(off, wlen):tvb("WSM data")
     payload_seen = false
-    dot2_dissector:call(data, pinfo, tree)
+    if not call_safely(dot2_dissector, data, pinfo, tree) then
+        tree:add(v2v_wsm, tvb(off, wlen)):add_proto_expert_info(ef_dot2)
+        return tvb:len()
+    end
     if not payload_seen then
         -- unsecuredData: 1609.2 has no PSID to dispatch on; we know it from WSMP.
         local uoff, ulen = unsecured_data(data)
