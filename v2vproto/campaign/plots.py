@@ -1,0 +1,142 @@
+"""Figures of a campaign report (PNG, matplotlib's Agg backend, no display).
+
+- ``<metric>_vs_density.png`` for PRR, latency p95 and deadline-miss rate:
+  the metric against density, one line per impairment class, each point
+  the mean over the runs at that (class, density) with its 95 % t interval
+  as an error bar (runs of every other factor pooled);
+- ``faults.png``: rejections and bad accepts per run, per fault class, one
+  bar per authentication setting, with 95 % t intervals.
+
+A figure is made only when the table has the columns and at least one value
+for it; :func:`make_plots` returns the files written.  Existing files are
+never overwritten unless ``force``.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from .stats import Estimate, levels, mean_ci
+
+__all__ = ["DENSITY_PLOTS", "FAULT_METRICS", "PlotError", "make_plots", "planned_plots"]
+
+#: (column, axis label, file name) of the density plots.
+DENSITY_PLOTS = (
+    ("prr", "packet reception ratio", "prr_vs_density.png"),
+    ("latency_p95_ms", "latency p95 (ms)", "latency_p95_vs_density.png"),
+    ("deadline_miss_rate", "deadline-miss rate", "deadline_miss_vs_density.png"),
+)
+#: (column, axis label) of the per-fault-class bars.
+FAULT_METRICS = (("rejected", "rejections per run"), ("bad_accepts", "bad accepts per run"))
+FAULT_FILE = "faults.png"
+
+
+class PlotError(Exception):
+    """The plots cannot be written (existing files, unwritable directory)."""
+
+
+def _has(rows: Sequence[Mapping[str, Any]], column: str) -> bool:
+    return any(r.get(column) is not None for r in rows)
+
+
+def planned_plots(rows: Sequence[Mapping[str, Any]]) -> list[str]:
+    """The file names :func:`make_plots` would write for these rows."""
+    ok = [r for r in rows if r.get("status") == "ok"]
+    names = [name for col, _, name in DENSITY_PLOTS if _has(ok, col)]
+    if any(_has(ok, col) for col, _ in FAULT_METRICS):
+        names.append(FAULT_FILE)
+    return names
+
+
+def make_plots(rows: Sequence[Mapping[str, Any]], out_dir: str | Path, *, force: bool = False, confidence: float = 0.95) -> list[Path]:
+    """Write the report's figures into ``out_dir`` (created if missing)."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    ok = [r for r in rows if r.get("status") == "ok"]
+    out = Path(out_dir)
+    names = planned_plots(ok)
+    if out.exists() and not out.is_dir():
+        raise PlotError(f"{out}: exists and is not a directory")
+    clash = [n for n in names if (out / n).exists()]
+    if clash and not force:
+        raise PlotError(f"{out}: already holds {', '.join(clash)} (use --force to overwrite)")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise PlotError(f"{out}: cannot create ({exc.strerror})") from None
+
+    written: list[Path] = []
+    for col, label, name in DENSITY_PLOTS:
+        if name not in names:
+            continue
+        fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=110)
+        for imp in levels(ok, "impairment"):
+            by_density: dict[float, list[Any]] = defaultdict(list)
+            for r in ok:
+                if r.get("impairment") == imp:
+                    by_density[r["density"]].append(r.get(col))
+            xs, ys, lo, hi = [], [], [], []
+            for d in sorted(by_density):
+                e = mean_ci(by_density[d], confidence)
+                if e.mean is None:
+                    continue
+                xs.append(d)
+                ys.append(e.mean)
+                lo.append(e.mean - (e.ci_low if e.ci_low is not None else e.mean))
+                hi.append((e.ci_high if e.ci_high is not None else e.mean) - e.mean)
+            if xs:
+                ax.errorbar(xs, ys, yerr=[lo, hi], marker="o", capsize=3, label=str(imp))
+        ax.set_xlabel("density (vehicles/km²)")
+        ax.set_ylabel(label)
+        ax.set_title(f"{label} against density ({confidence:.0%} t intervals over runs)")
+        if col in ("prr", "deadline_miss_rate"):
+            ax.set_ylim(-0.02, 1.02)
+        ax.grid(True, alpha=0.3)
+        ax.legend(title="impairment")
+        written.append(_save(fig, out / name, plt))
+
+    if FAULT_FILE in names:
+        written.append(_fault_plot(ok, out / FAULT_FILE, plt, confidence))
+    return written
+
+
+def _fault_plot(ok: Sequence[Mapping[str, Any]], path: Path, plt: Any, confidence: float) -> Path:
+    faults = levels(ok, "fault")
+    auths = levels(ok, "auth")
+    metrics = [(c, label) for c, label in FAULT_METRICS if _has(ok, c)]
+    fig, axes = plt.subplots(1, len(metrics), figsize=(5.2 * len(metrics), 4.2), dpi=110, squeeze=False)
+    width = 0.8 / max(len(auths), 1)
+    for ax, (col, label) in zip(axes[0], metrics):
+        for j, auth in enumerate(auths):
+            est: list[Estimate] = []
+            for f in faults:
+                est.append(mean_ci((r.get(col) for r in ok if r.get("fault") == f and r.get("auth") == auth), confidence))
+            xs = [i + (j - (len(auths) - 1) / 2) * width for i in range(len(faults))]
+            ys = [e.mean or 0.0 for e in est]
+            err = [[(e.mean - e.ci_low) if e.ci_low is not None and e.mean is not None else 0.0 for e in est],
+                   [(e.ci_high - e.mean) if e.ci_high is not None and e.mean is not None else 0.0 for e in est]]
+            ax.bar(xs, ys, width=width, yerr=err, capsize=3, label="auth on" if auth else "auth off")
+        ax.set_xticks(range(len(faults)))
+        ax.set_xticklabels([str(f) for f in faults], rotation=30, ha="right")
+        ax.set_ylabel(label)
+        ax.set_title(f"{label} by fault class")
+        ax.grid(True, axis="y", alpha=0.3)
+        ax.legend()
+    return _save(fig, path, plt)
+
+
+def _save(fig: Any, path: Path, plt: Any) -> Path:
+    fig.tight_layout()
+    try:
+        fig.savefig(path, format="png")
+    except OSError as exc:
+        raise PlotError(f"{path}: cannot write ({exc.strerror})") from None
+    finally:
+        plt.close(fig)
+    return path
