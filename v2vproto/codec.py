@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 import asn1tools
+from asn1tools.codecs import oer as _oer
 from asn1tools.codecs import per as _per
 from asn1tools.codecs import uper as _uper
 
@@ -173,10 +174,7 @@ class Codec:
         if not data:
             raise DecodeError("empty input", type_name=type_name, rule="ENC-002")
         try:
-            if self._codec == "uper":
-                return _uper_decode_with_length(self.spec, type_name, data)
-            value, length = self.spec.decode_with_length(type_name, data, check_constraints=True)
-            return value, length
+            return _decode_with_length(self.spec, self._codec, type_name, data)
         except CodecError:
             raise
         except Exception as exc:
@@ -214,16 +212,16 @@ class Codec:
             raise EncodeError(reason, type_name=type_name, path=path, rule="ENC-006") from None
 
 
-def _uper_decode_with_length(spec: Any, type_name: str, data: bytes) -> tuple[Any, int]:
-    """UPER decode that also reports how many whole octets the PDU used.
+def _decode_with_length(spec: Any, codec: str, type_name: str, data: bytes) -> tuple[Any, int]:
+    """Decode one value and report how many whole octets it used.
 
-    asn1tools has no ``decode_with_length`` for UPER; its bit decoder counts
-    what it read, so we drive the compiled type with our own decoder instance.
-    A UPER PDU fills whole octets, padding its last one with zero bits
-    (X.691 11.1); a set padding bit is an error too [ENC-003].
+    asn1tools has ``decode_with_length`` for neither UPER nor OER; its bit
+    decoders count what they read, so we drive the compiled type with our own
+    decoder instance.  A UPER PDU fills whole octets, padding its last one
+    with zero bits (X.691 11.1); a set padding bit is an error [ENC-003].
     """
     compiled = spec._types[type_name]
-    decoder = _uper.Decoder(bytearray(data))
+    decoder = (_uper.Decoder if codec == "uper" else _oer.Decoder)(bytearray(data))
     try:
         value = compiled._type.decode(decoder)
     except _per.ErrorWithLocation as exc:
@@ -231,6 +229,8 @@ def _uper_decode_with_length(spec: Any, type_name: str, data: bytes) -> tuple[An
         raise
     compiled.check_constraints(value)
     bits = decoder.number_of_read_bits()
+    if codec != "uper":
+        return value, bits // 8
     length = max(1, (bits + 7) // 8)
     pad = length * 8 - bits
     if pad and int.from_bytes(data[length - 1 : length], "big") & ((1 << pad) - 1):
@@ -238,9 +238,46 @@ def _uper_decode_with_length(spec: Any, type_name: str, data: bytes) -> tuple[An
     return value, length
 
 
+def _fix_named_bit_defaults(compiled_spec: Any) -> None:
+    """Work around an asn1tools bug: a DEFAULT given as named bits of a
+    fixed-size BIT STRING (1609.2's ``eeType EndEntityType DEFAULT {app}``,
+    SIZE (8)) is compiled to a value only as long as its highest named bit,
+    so a decoded default then fails the type's own SIZE constraint.  Pad such
+    defaults to the type's fixed size."""
+    seen: set[int] = set()
+    stack = [t._type for t in compiled_spec._types.values()]
+    while stack:
+        obj = stack.pop()
+        if id(obj) in seen or not hasattr(obj, "__dict__"):
+            continue
+        seen.add(id(obj))
+        default = getattr(obj, "default", None)
+        size = getattr(obj, "number_of_bits", None)  # OER: fixed SIZE
+        if size is None and getattr(obj, "minimum", None) == getattr(obj, "maximum", None):
+            size = getattr(obj, "minimum", None)  # PER: SIZE (n..n)
+        if (
+            isinstance(default, tuple)
+            and len(default) == 2
+            and isinstance(default[0], bytes)
+            and isinstance(size, int)
+            and default[1] < size
+            and "BitString" in type(obj).__name__
+        ):
+            obj.default = (default[0].ljust((size + 7) // 8, b"\0"), size)
+        for attr in vars(obj).values():
+            if isinstance(attr, (list, tuple)):
+                stack.extend(attr)
+            elif isinstance(attr, dict):
+                stack.extend(attr.values())
+            elif hasattr(attr, "__dict__") and type(attr).__module__.startswith("asn1tools"):
+                stack.append(attr)
+
+
 @cache
 def _compile(files: tuple[str, ...], codec: str) -> Any:
-    return asn1tools.compile_files(list(files), codec, cache_dir=_cache_dir())
+    compiled = asn1tools.compile_files(list(files), codec, cache_dir=_cache_dir())
+    _fix_named_bit_defaults(compiled)
+    return compiled
 
 
 @cache
