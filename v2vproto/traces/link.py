@@ -1,0 +1,157 @@
+"""The sidelink model: who hears a frame, and when [TRC-020]..[TRC-024].
+
+Seen from one receiving aircraft, a frame sent at distance *d* in a traffic
+density *rho* (vehicles/km²) is received with probability::
+
+    p = (1 - loss_class) * p_range(d) * p_congestion(rho)
+
+    p_range(d)        = 1 / (1 + exp((d - range_m) / edge_width_m)),  0 beyond max_range_factor * range_m
+    p_congestion(rho) = 1 / (1 + (rho / congestion_half_density) ** congestion_exponent)
+
+and, when received, arrives after a one-way latency::
+
+    latency = Gamma(mean = class mean, sd = class jitter)      (the impairment class)
+            + Exponential(mean = queue_ms(rho))                 (channel-load queueing)
+    queue_ms(rho) = queue_max_ms * (1 - exp(-rho / queue_scale_density))
+
+Latencies are drawn independently per frame, so jitter reorders frames
+naturally.  Every parameter lives in :class:`LinkModel` (one frozen dataclass)
+so that a calibration can tune the model without touching the generator.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any
+
+__all__ = [
+    "IMPAIRMENT_CLASSES",
+    "ImpairmentClass",
+    "LinkModel",
+    "impairment_class",
+]
+
+
+@dataclass(frozen=True)
+class ImpairmentClass:
+    """A neighbourhood impairment class: mean one-way latency, jitter (standard
+    deviation) and packet loss, as in the paper's N0..N3 [TRC-021]."""
+
+    name: str
+    mean_latency_ms: float
+    jitter_ms: float
+    loss: float
+
+    def __post_init__(self) -> None:
+        if self.mean_latency_ms <= 0 or self.jitter_ms < 0 or not 0 <= self.loss < 1:
+            raise ValueError(f"impairment class {self.name}: latency > 0, jitter >= 0, 0 <= loss < 1")
+
+
+#: The four neighbourhood impairment classes [TRC-021].
+IMPAIRMENT_CLASSES: dict[str, ImpairmentClass] = {
+    "N0": ImpairmentClass("N0", 20.0, 5.0, 0.005),
+    "N1": ImpairmentClass("N1", 50.0, 15.0, 0.01),
+    "N2": ImpairmentClass("N2", 120.0, 30.0, 0.03),
+    "N3": ImpairmentClass("N3", 250.0, 50.0, 0.06),
+}
+
+
+def impairment_class(name: str) -> ImpairmentClass:
+    """The impairment class called ``name`` (N0..N3, case-insensitive)."""
+    try:
+        return IMPAIRMENT_CLASSES[name.upper()]
+    except KeyError:
+        raise ValueError(f"unknown impairment class {name!r}; expected one of {', '.join(IMPAIRMENT_CLASSES)}") from None
+
+
+@dataclass(frozen=True)
+class LinkModel:
+    """Every parameter of the link model (see the module docstring)."""
+
+    impairment: ImpairmentClass = field(default_factory=lambda: IMPAIRMENT_CLASSES["N0"])
+    #: effective neighbourhood range: distance at which p_range is 1/2
+    range_m: float = 1000.0
+    #: width of the logistic range edge
+    edge_width_m: float = 80.0
+    #: nothing is received beyond max_range_factor * range_m
+    max_range_factor: float = 1.5
+    #: density (veh/km²) at which channel congestion halves reception
+    congestion_half_density: float = 230.0
+    #: steepness of the congestion term
+    congestion_exponent: float = 2.5
+    #: queueing delay at saturation (mean, ms)
+    queue_max_ms: float = 30.0
+    #: density scale (veh/km²) of the queueing term
+    queue_scale_density: float = 100.0
+    #: no frame arrives sooner than this after it was sent
+    min_latency_ms: float = 0.5
+
+    def __post_init__(self) -> None:
+        if not 100.0 <= self.range_m <= 10_000.0:
+            raise ValueError("range_m must be within 100..10000 m")
+        if self.edge_width_m <= 0 or self.max_range_factor < 1:
+            raise ValueError("edge_width_m must be > 0 and max_range_factor >= 1")
+        if self.congestion_half_density <= 0 or self.congestion_exponent <= 0:
+            raise ValueError("congestion parameters must be > 0")
+        if self.queue_max_ms < 0 or self.queue_scale_density <= 0 or self.min_latency_ms < 0:
+            raise ValueError("queueing parameters must be >= 0 (scale > 0)")
+
+    # -- the model ---------------------------------------------------------------
+
+    @property
+    def max_range_m(self) -> float:
+        return self.range_m * self.max_range_factor
+
+    def range_probability(self, distance_m: float) -> float:
+        """p_range(d): the distance term alone."""
+        if distance_m > self.max_range_m:
+            return 0.0
+        x = (distance_m - self.range_m) / self.edge_width_m
+        if x > 50:
+            return 0.0
+        return 1.0 / (1.0 + math.exp(x))
+
+    def congestion_probability(self, density: float) -> float:
+        """p_congestion(rho): the channel-load term alone."""
+        return 1.0 / (1.0 + (max(density, 0.0) / self.congestion_half_density) ** self.congestion_exponent)
+
+    def reception_probability(self, distance_m: float, density: float) -> float:
+        """The probability that a frame sent ``distance_m`` away is received [TRC-020]."""
+        return (1.0 - self.impairment.loss) * self.range_probability(distance_m) * self.congestion_probability(density)
+
+    def queue_ms(self, density: float) -> float:
+        """Mean queueing delay at ``density`` [TRC-022]."""
+        return self.queue_max_ms * (1.0 - math.exp(-max(density, 0.0) / self.queue_scale_density))
+
+    def mean_latency_ms(self, density: float) -> float:
+        """Expected one-way latency at ``density`` (class mean + queueing)."""
+        return max(self.impairment.mean_latency_ms, self.min_latency_ms) + self.queue_ms(density)
+
+    def sample_latency_ms(self, rng: random.Random, density: float) -> float:
+        """One latency draw (ms)."""
+        mean, sd = self.impairment.mean_latency_ms, self.impairment.jitter_ms
+        if sd > 0:
+            shape = (mean / sd) ** 2
+            base = rng.gammavariate(shape, mean / shape)
+        else:
+            base = mean
+        q = self.queue_ms(density)
+        if q > 0:
+            base += rng.expovariate(1.0 / q)
+        return max(base, self.min_latency_ms)
+
+    # -- (de)serialisation -------------------------------------------------------
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> LinkModel:
+        values = dict(data)
+        imp = values.pop("impairment", None)
+        model = cls(**values)
+        if imp is not None:
+            model = replace(model, impairment=ImpairmentClass(**imp))
+        return model
