@@ -259,7 +259,8 @@ class FaultInjector:
         v["sequenceNumber"] = seq
         if kind == "beacon":
             v["authority"] = {**v["authority"], "validUntil": gen_ms + (v["authority"]["validUntil"] - old)}
-        else:
+        elif v["validity"]["notAfter"] <= gen_ms:
+            # keep the transaction's terms unless they would have lapsed
             span = v["validity"]["notAfter"] - v["validity"]["notBefore"]
             v["validity"] = {"notBefore": gen_ms, "notAfter": gen_ms + span}
         v.update(edits)
@@ -291,13 +292,19 @@ class FaultInjector:
         return getattr(self, "_" + family)(d, rng, original)
 
     def _label(self, family: str, variant: str | None, d: Delivery, *, sender: int | None = None, kind: str | None = None) -> Label:
+        reason = expected_reason(family, variant)
+        if reason == "REPLAYED_SPDU" and d.kind == "coordination":
+            # the replay cache remembers only what was accepted [RPL-002], and a
+            # genuine coordination message may have been refused (its PROPOSE
+            # lost): the copy is refused, for the original's reason or as a replay
+            reason = None
         return Label(
             family,
             kind or d.kind,
             d.sender if sender is None else sender,
             True,
             REJECT_ONLY,
-            expected_reason(family, variant),
+            reason,
             variant,
             d.distance_m,
             d.tx_time64,
