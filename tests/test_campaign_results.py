@@ -15,7 +15,7 @@ def a_row(key, spec="aaaa", status="ok", prr=0.5, seed=0):
     return {
         "cell": key, "spec": spec, "status": status, "task": "replay", "scenario": "crossing",
         "density": 50.0, "impairment": "N0", "fault": "none", "auth": True, "seed": seed,
-        "duration": 5.0, "link": "calibrated", "prr": prr, "latency_p95_ms": None, "elapsed_s": 0.1,
+        "duration": 5.0, "aircraft": 40, "link": "calibrated", "prr": prr, "latency_p95_ms": None, "elapsed_s": 0.1,
         "error": "" if status == "ok" else "boom\nsecond line",
     }
 

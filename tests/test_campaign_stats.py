@@ -19,7 +19,7 @@ T975_DF3 = 3.182446
 def row(seed, prr, *, auth=True, density=50.0, impairment="N0", status="ok", **extra):
     r = {
         "task": "replay", "scenario": "crossing", "density": density, "impairment": impairment,
-        "fault": "none", "auth": auth, "duration": 5.0, "link": "calibrated",
+        "fault": "none", "auth": auth, "duration": 5.0, "aircraft": 40, "link": "calibrated",
         "seed": seed, "status": status, "prr": prr,
     }
     r.update(extra)

@@ -93,6 +93,7 @@ class LocalBackend:
                     return
                 running[self._pool.submit(fn, cell)] = cell
 
+        finished = False
         try:
             fill()
             while running:
@@ -101,21 +102,30 @@ class LocalBackend:
                     cell = running.pop(fut)
                     yield cell, fut.result()
                 fill()
+            finished = True
         finally:
-            self.close()
+            if finished:
+                pool, self._pool = self._pool, None
+                if pool is not None:
+                    pool.shutdown(wait=True)
+            else:
+                self.close()
 
     def close(self) -> None:
+        """Cancel queued cells and stop the runs in flight (their rows were
+        never written, so a resumed campaign runs them again)."""
         pool, self._pool = self._pool, None
         if pool is None:
             return
+        # ProcessPoolExecutor has no public way to stop running work;
+        # _processes (pid -> Process) has been there since Python 3.2 and is
+        # read before shutdown() clears it.
+        procs = list((getattr(pool, "_processes", None) or {}).values())
         pool.shutdown(wait=False, cancel_futures=True)
-        # Stop runs still in flight (their rows were never written, so a
-        # resumed campaign runs them again).  ProcessPoolExecutor has no
-        # public way to do this; _processes is stable since Python 3.2.
-        for proc in list(getattr(pool, "_processes", {}).values() or []):
+        for proc in procs:
             if proc.is_alive():
                 proc.terminate()
-        for proc in list(getattr(pool, "_processes", {}).values() or []):
+        for proc in procs:
             proc.join(timeout=5)
 
 

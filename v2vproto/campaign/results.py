@@ -50,13 +50,14 @@ PARAM_COLUMNS = (
     "auth",
     "seed",
     "duration",
+    "aircraft",
     "link",
 )
 #: Columns every row ends with.
 TAIL_COLUMNS = ("elapsed_s", "error")
 
 _TEXT = {"cell", "spec", "status", "task", "scenario", "impairment", "fault", "link", "error"}
-_INT = {"seed"}
+_INT = {"seed", "aircraft"}
 _BOOL = {"auth"}
 
 

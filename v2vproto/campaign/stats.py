@@ -36,7 +36,7 @@ __all__ = [
 ]
 
 #: The grid coordinates that define a report cell (the seed is the replicate).
-FACTORS = ("task", "scenario", "density", "impairment", "fault", "auth", "duration", "link")
+FACTORS = ("task", "scenario", "density", "impairment", "fault", "auth", "duration", "aircraft", "link")
 #: Columns that are neither factors nor metrics.
 _NOT_METRICS = {"cell", "spec", "status", "seed", "error", "elapsed_s", *FACTORS}
 

@@ -28,6 +28,8 @@ COMMANDS = [
     "sign",
     "verify",
     "wireshark",
+    "campaign",
+    "trace",
 ]
 
 DESCRIPTION = """\

@@ -1,0 +1,236 @@
+"""What runs on one cell: the task interface of a campaign.
+
+The interface is one function per task, ``run_cell(cell) -> {column: scalar}``
+returning the task's metric columns (:data:`METRIC_COLUMNS`), and one wrapper,
+:func:`execute`, which backends call: it runs the cell, times it, and turns
+any failure of the task into an ``error`` row instead of an exception, so a
+bad cell never stops a campaign and its row says why [CMP-003].
+
+- ``replay``: build the cell's :class:`~v2vproto.traces.TraceConfig` (scenario
+  family, density, aircraft, duration, seed; the link profile's
+  :class:`~v2vproto.traces.LinkModel` with the cell's impairment class; the
+  fault mix), generate the trace into memory and replay it through the
+  reference station with authentication on or off.
+- ``conformance``: run the selected cases of the conformance suite against
+  the cell's IUT command and count the verdicts.
+
+A run is a function of its cell alone: every random draw is seeded from it
+[CMP-002].  Both functions are module-level so they pickle to worker
+processes and Dask workers.
+"""
+
+from __future__ import annotations
+
+import time
+from functools import cache
+from typing import Any
+
+from .spec import Cell
+
+__all__ = [
+    "METRIC_COLUMNS",
+    "SCENARIO_FAMILIES",
+    "check_fault_mix",
+    "execute",
+    "fault_mixes",
+    "metric_columns",
+    "replay_metrics",
+    "run_cell",
+    "scenario_families",
+    "trace_config",
+]
+
+Scalar = float | int | str | bool | None
+
+#: The metric columns of each task, in table order (spec/campaigns.md).
+METRIC_COLUMNS: dict[str, tuple[str, ...]] = {
+    "replay": (
+        "frames_sent",
+        "deliveries",
+        "frames_received",
+        "prr",
+        "latency_mean_ms",
+        "latency_p95_ms",
+        "deadline_miss_rate",
+        "info_age_mean_ms",
+        "accepted",
+        "degraded",
+        "rejected",
+        "genuine_rejected",
+        "faults_injected",
+        "bad_accepts",
+        "verdict_match_rate",
+    ),
+    "conformance": (
+        "cases",
+        "passed",
+        "failed",
+        "inconclusive",
+        "errors",
+        "unsupported",
+        "non_strict",
+        "restarts",
+    ),
+}
+
+#: Scenario families: one episode kind each, or ``mixed`` (all of them).
+SCENARIO_FAMILIES = ("hotspot", "crossing", "contingency", "mixed")
+
+
+def metric_columns(task: str) -> tuple[str, ...]:
+    return METRIC_COLUMNS[task]
+
+
+def scenario_families() -> tuple[str, ...]:
+    return SCENARIO_FAMILIES
+
+
+def fault_mixes() -> tuple[str, ...]:
+    """The single-family fault mixes (``none`` and each family); a grid may
+    also give a full fault specification such as ``spoof=0.02,replay``."""
+    from ..traces import FAMILIES
+
+    return ("none", *FAMILIES)
+
+
+def check_fault_mix(text: str) -> str | None:
+    """Why ``text`` is not a fault mix, or None."""
+    from ..traces import parse_fault_spec
+
+    try:
+        rates = parse_fault_spec(text)
+    except ValueError as exc:
+        return str(exc)
+    if sum(rates.values()) > 1.0:
+        return f"fault rates of {text!r} add up to more than 1"
+    return None
+
+
+def trace_config(cell: Cell) -> Any:
+    """The trace a replay cell generates: a pure function of the cell."""
+    from dataclasses import replace
+
+    from ..traces import EPISODE_KINDS, FaultConfig, ScenarioConfig, TraceConfig, impairment_class, parse_fault_spec
+    from .calibration import link_model
+
+    episodes = EPISODE_KINDS if cell.scenario == "mixed" else (cell.scenario,)
+    scenario = ScenarioConfig(
+        n_aircraft=cell.aircraft,
+        density=cell.density,
+        duration_s=cell.duration,
+        seed=cell.seed,
+        episodes=episodes,
+    )
+    link = replace(link_model(cell.link), impairment=impairment_class(cell.impairment))
+    faults = FaultConfig(rates=parse_fault_spec(cell.fault))
+    return TraceConfig(scenario=scenario, link=link, faults=faults)
+
+
+def run_cell(cell: Cell) -> dict[str, Scalar]:
+    """Run one cell and return its metric columns."""
+    if cell.task == "replay":
+        return _replay(cell)
+    if cell.task == "conformance":
+        return _conformance(cell)
+    raise ValueError(f"unknown task {cell.task!r}")
+
+
+def execute(cell: Cell) -> dict[str, Scalar]:
+    """The row of one run: the cell's coordinates, ``status``, its metrics
+    (or the ``error`` that stopped it) and ``elapsed_s``.  Never raises for a
+    failure of the task itself."""
+    t0 = time.perf_counter()
+    row: dict[str, Scalar] = dict(cell.params())
+    try:
+        metrics = run_cell(cell)
+    except Exception as exc:  # a failed run is a row, not a crash [CMP-003]
+        row.update(status="error", error=f"{type(exc).__name__}: {exc}")
+    else:
+        unknown = set(metrics) - set(METRIC_COLUMNS[cell.task])
+        if unknown:
+            row.update(status="error", error=f"task returned unknown columns {sorted(unknown)}")
+        else:
+            row.update(metrics)
+            row.update(status="ok", error="")
+    row["elapsed_s"] = round(time.perf_counter() - t0, 4)
+    return row
+
+
+# -- replay ------------------------------------------------------------------
+
+
+def _replay(cell: Cell) -> dict[str, Scalar]:
+    import tempfile
+    from pathlib import Path
+
+    from ..traces import generate_trace
+    from ..traces.replay import replay_trace
+
+    config = trace_config(cell)
+    # The trace reader wants a file: a private temporary one, gone afterwards.
+    with tempfile.TemporaryDirectory(prefix="v2v-cell-") as tmp:
+        path = Path(tmp) / "trace.mcap"
+        generated = generate_trace(config, path)
+        result = replay_trace(path, authenticate=cell.auth)
+    return replay_metrics(result, transmitted=generated.transmitted)
+
+
+def replay_metrics(result: Any, *, transmitted: int) -> dict[str, Scalar]:
+    """The replay task's columns from a :class:`~v2vproto.traces.replay.ReplayResult`."""
+    outcomes = {"ACCEPT": 0, "DEGRADE": 0, "REJECT": 0}
+    faults = 0
+    for (label, outcome), n in result.by_outcome.items():
+        outcomes[outcome] = outcomes.get(outcome, 0) + n
+        if label != "genuine":
+            faults += n
+    expected_total = sum(result.expected_total.values())
+    return {
+        "frames_sent": transmitted,
+        "deliveries": result.truth_in_range,
+        "frames_received": result.frames,
+        "prr": result.prr,
+        "latency_mean_ms": result.mean_latency_ms,
+        "latency_p95_ms": result.latency_quantile_ms(0.95),
+        "deadline_miss_rate": result.deadline_miss_rate,
+        "info_age_mean_ms": result.information_age_ms,
+        "accepted": outcomes["ACCEPT"],
+        "degraded": outcomes["DEGRADE"],
+        "rejected": outcomes["REJECT"],
+        "genuine_rejected": result.genuine_rejected,
+        "faults_injected": faults,
+        "bad_accepts": result.bad_accepts,
+        "verdict_match_rate": sum(result.expected_match.values()) / expected_total if expected_total else None,
+    }
+
+
+# -- conformance -------------------------------------------------------------
+
+
+@cache
+def _catalog() -> tuple[Any, ...]:
+    from conformance.cases import catalog
+
+    return tuple(catalog())
+
+
+def _conformance(cell: Cell) -> dict[str, Scalar]:
+    from conformance.adapter import ProcessIut
+    from conformance.cases import configure_for, tx_checker
+    from conformance.runner import run_cases, select_cases
+
+    cases = select_cases(list(_catalog()), list(cell.cases))
+    if not cases:
+        raise ValueError(f"no conformance case matches {', '.join(cell.cases)}")
+    iut = ProcessIut(list(cell.iut))
+    run = run_cases(cases, iut, configure=configure_for, tx_checker=tx_checker, case_timeout=cell.timeout)
+    counts = run.counts()
+    return {
+        "cases": len(run.results),
+        "passed": counts.get("PASS", 0),
+        "failed": counts.get("FAIL", 0),
+        "inconclusive": counts.get("INCONCLUSIVE", 0),
+        "errors": counts.get("ERROR", 0),
+        "unsupported": counts.get("UNSUPPORTED", 0),
+        "non_strict": counts.get("NON-STRICT", 0),
+        "restarts": run.restarts,
+    }
