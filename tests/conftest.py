@@ -76,7 +76,8 @@ def trust_store(pki: PkiInfo, special_credentials: dict[str, Credential]) -> Tru
 class FrameFactory:
     """Builds signed frames; each call states only what differs from a valid one.
 
-    ``seq`` defaults to a per (sender, class) counter, ``at`` (Time64) to
+    ``seq`` defaults to a per (sender, class) counter, a coordination
+    message's ``initiator`` to the first participant, ``at`` (Time64) to
     :data:`T0`; ``credential`` to the sender's ticket.  ``mutate`` edits the
     message body in place before encoding.
     """
@@ -157,7 +158,7 @@ class FrameFactory:
             sender=sender,
             generationTime=at_ms,
             sequenceNumber=self.next_seq(sender, "coordination") if seq is None else seq,
-            initiator=sender if initiator is None else initiator,
+            initiator=participants[0] if initiator is None else initiator,
             transactionId=txid,
             participants=list(participants),
             validity={"notBefore": nb, "notAfter": na},
