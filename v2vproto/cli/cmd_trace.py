@@ -1,0 +1,412 @@
+"""``v2v trace``: generate scenario traces, inspect them, replay the reference
+station over them, export/import pcap, and the integrity comparison."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import os
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any, Callable
+
+from rich.markup import escape
+from rich.table import Table
+
+from ._common import CliError, ExitCode, emit_json, err, open_output, out
+
+HELP = "generate, inspect, replay and convert scenario traces (MCAP)"
+
+DESCRIPTION = """\
+Scenario traces (spec/traces.md): N aircraft at a target density beaconing at
+10 Hz with coordination episodes (pad hotspot, crossing yield-pass,
+contingency with a hazard zone), seen by one receiving aircraft through the
+link model (impairment class N0..N3, effective range), with injected faults;
+every received frame carries a ground-truth label and the expected verdict.
+"""
+
+EPILOG = """\
+examples:
+  v2v trace generate -o t.mcap --density 150 --impairment N2 --faults spoof,replay --seed 7
+  v2v trace info t.mcap
+  v2v trace replay t.mcap                 the reference station over the trace
+  v2v trace replay t.mcap --no-auth       the ablation: authentication disabled
+  v2v trace export t.mcap -o t.pcapng     WSMP over Ethernet, labels as comments
+  v2v trace import t.pcapng -o t2.mcap
+  v2v trace integrity                     the paper's integrity comparison
+"""
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("trace", help=HELP, description=DESCRIPTION, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    tsub = p.add_subparsers(title="trace commands", metavar="TRACE_COMMAND")
+    p.set_defaults(func=lambda args: _usage(p))
+
+    g = tsub.add_parser("generate", help="generate a trace", description="Generate a seeded, deterministic scenario trace (MCAP).")
+    _scenario_args(g)
+    g.add_argument("-o", "--output", required=True, help="output MCAP file")
+    g.add_argument("--force", action="store_true", help="overwrite the output file")
+    g.add_argument("--json", action="store_true", help="print a JSON summary")
+    g.set_defaults(func=run_generate)
+
+    i = tsub.add_parser("info", help="show a trace's metadata and counts")
+    i.add_argument("trace", help="MCAP trace")
+    i.add_argument("--json", action="store_true")
+    i.set_defaults(func=run_info)
+
+    r = tsub.add_parser("replay", help="run the reference station over a trace")
+    r.add_argument("trace", help="MCAP trace")
+    r.add_argument("--no-auth", action="store_true", help="the ablation: disable authentication (ABL-001)")
+    r.add_argument("--deadline-ms", type=int, default=250, help="deadline for the deadline-miss rate (default 250)")
+    r.add_argument("--json", action="store_true")
+    r.set_defaults(func=run_replay)
+
+    e = tsub.add_parser("export", help="export a trace to pcap / pcapng (WSMP over Ethernet)")
+    e.add_argument("trace", help="MCAP trace")
+    e.add_argument("-o", "--output", required=True, help="output .pcapng (labels as comments) or .pcap")
+    e.add_argument("--format", choices=("pcap", "pcapng"), help="default: from the suffix")
+    e.add_argument("--force", action="store_true")
+    e.add_argument("--json", action="store_true")
+    e.set_defaults(func=run_export)
+
+    m = tsub.add_parser("import", help="import a pcapng written by 'v2v trace export' into a trace")
+    m.add_argument("capture", help="pcapng file")
+    m.add_argument("-o", "--output", required=True, help="output MCAP trace")
+    m.add_argument("--metadata-from", metavar="TRACE", help="take the trace metadata from this MCAP trace (for a plain pcap)")
+    m.add_argument("--force", action="store_true")
+    m.add_argument("--json", action="store_true")
+    m.set_defaults(func=run_import)
+
+    t = tsub.add_parser(
+        "integrity",
+        help="the integrity comparison: spoof, replay, mixed at 50 and 150 veh/km², with and without authentication",
+        description="Replay each trace with authentication and without (the ablation) and tabulate invalid "
+        "messages rejected and bad accepts. Without TRACE arguments, generates the traces itself.",
+    )
+    t.add_argument("traces", nargs="*", help="MCAP traces (default: generate spoof/replay/mixed x 50/150 veh/km²)")
+    t.add_argument("--duration", type=float, default=10.0, help="seconds per generated trace (default 10)")
+    t.add_argument("--aircraft", type=int, default=40, help="aircraft per generated trace (default 40)")
+    t.add_argument("--rate", type=float, default=0.1, help="fault rate of generated traces (default 0.1)")
+    t.add_argument("--impairment", default="N1", help="impairment class of generated traces (default N1)")
+    t.add_argument("--seed", type=int, default=1)
+    t.add_argument("--json", action="store_true")
+    t.set_defaults(func=run_integrity)
+
+
+def _usage(p: argparse.ArgumentParser) -> int:
+    p.print_help()
+    return int(ExitCode.USAGE)
+
+
+def _scenario_args(g: argparse.ArgumentParser) -> None:
+    g.add_argument("--scenario", default="all", help="episodes: all, none, or a comma list of hotspot,crossing,contingency (default all)")
+    g.add_argument("--aircraft", type=int, default=40, help="number of aircraft (default 40)")
+    g.add_argument("--density", type=float, default=50.0, help="vehicles per km², 50..250 (default 50)")
+    g.add_argument("--impairment", default="N0", help="impairment class N0..N3 (default N0)")
+    g.add_argument("--range", type=float, default=1000.0, dest="range_m", help="effective neighbourhood range in m (default 1000)")
+    g.add_argument("--faults", default="none", help="fault families, e.g. spoof,replay=0.02 or mixed (default none)")
+    g.add_argument("--fault-rate", type=float, default=0.05, help="rate of families given without one (default 0.05)")
+    g.add_argument("--receivers", type=int, default=1, help="receiving aircraft (default 1: the one nearest the centre)")
+    g.add_argument("--seed", type=int, default=1)
+    g.add_argument("--duration", type=float, default=20.0, help="scenario seconds (default 20)")
+
+
+# -- helpers ----------------------------------------------------------------------
+
+
+def _errors() -> tuple[type[BaseException], ...]:
+    from ..security import SecurityError
+    from ..traces import TraceError
+
+    return (TraceError, SecurityError, ValueError)
+
+
+@contextlib.contextmanager
+def _translate() -> Iterator[None]:
+    """Turn typed library errors into one-line CLI errors."""
+    from ..security import SecurityError
+    from ..traces import TraceError
+
+    try:
+        yield
+    except TraceError as exc:
+        raise CliError(str(exc), ExitCode.USAGE) from None
+    except SecurityError as exc:
+        raise CliError(str(exc), ExitCode.USAGE) from None
+    except ValueError as exc:
+        raise CliError(str(exc), ExitCode.USAGE) from None
+    except OSError as exc:
+        raise CliError(f"{getattr(exc, 'filename', '') or ''}: {exc.strerror or exc}", ExitCode.USAGE) from None
+
+
+@contextlib.contextmanager
+def _progress(description: str, total: float | None) -> Iterator[Callable[[float, float | None], None]]:
+    """A rich progress bar on stderr when it is a terminal, else nothing."""
+    if not err.is_terminal:
+        yield lambda done, tot=None: None
+        return
+    from rich.progress import BarColumn, Progress, TaskProgressColumn, TextColumn, TimeRemainingColumn
+
+    with Progress(TextColumn("{task.description}"), BarColumn(), TaskProgressColumn(), TimeRemainingColumn(), console=err, transient=True) as prog:
+        task = prog.add_task(description, total=total)
+
+        def update(done: float, tot: float | None = None) -> None:
+            if tot is not None:
+                prog.update(task, total=tot)
+            prog.update(task, completed=done)
+
+        yield update
+
+
+def _build_config(args: argparse.Namespace) -> Any:
+    from ..traces import FaultConfig, LinkModel, ScenarioConfig, TraceConfig, impairment_class, parse_fault_spec
+    from ..traces.scenario import EPISODE_KINDS
+
+    if not 50 <= args.density <= 250:
+        raise CliError(f"--density {args.density}: must be within 50..250 vehicles/km²")
+    spec = args.scenario.strip().lower()
+    episodes = EPISODE_KINDS if spec == "all" else () if spec == "none" else tuple(s.strip() for s in spec.split(",") if s.strip())
+    with _translate():
+        scenario = ScenarioConfig(n_aircraft=args.aircraft, density=args.density, duration_s=args.duration, seed=args.seed, episodes=episodes)
+        link = LinkModel(impairment=impairment_class(args.impairment), range_m=args.range_m)
+        faults = FaultConfig(rates=parse_fault_spec(args.faults, args.fault_rate))
+        return TraceConfig(scenario=scenario, link=link, faults=faults, receivers=args.receivers)
+
+
+def _check_output(path: str, force: bool) -> None:
+    if path == "-":
+        raise CliError("traces are written to a file, not standard output")
+    fh = open_output(path, force=force)  # refuses an existing file without --force
+    fh.close()
+
+
+# -- generate ---------------------------------------------------------------------
+
+
+def run_generate(args: argparse.Namespace) -> int:
+    import time
+
+    from ..traces import generate_trace
+
+    config = _build_config(args)
+    _check_output(args.output, args.force)
+    t0 = time.perf_counter()
+    try:
+        with _translate(), _progress("generating", config.scenario.duration_s) as bar:
+            result = generate_trace(config, args.output, progress=lambda t: bar(t))
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(args.output)
+        raise
+    elapsed = time.perf_counter() - t0
+    doc = {
+        "output": args.output,
+        "frames": result.frames,
+        "transmitted": result.transmitted,
+        "receivers": result.receivers,
+        "byLabel": result.by_label,
+        "seconds": round(elapsed, 3),
+        "framesPerSecond": round(result.frames / elapsed, 1) if elapsed > 0 else None,
+    }
+    if args.json:
+        emit_json(doc)
+    else:
+        out.print(f"wrote {escape(args.output)}: {result.frames} received frames ({result.transmitted} transmitted) in {elapsed:.1f} s")
+        out.print("  " + ", ".join(f"{k} {v}" for k, v in result.by_label.items()))
+    return int(ExitCode.OK)
+
+
+# -- info -------------------------------------------------------------------------
+
+
+def run_info(args: argparse.Namespace) -> int:
+    from ..traces import read_metadata
+
+    with _translate():
+        meta, summary, stats = read_metadata(args.trace)
+    doc = {"trace": args.trace, "metadata": meta, "summary": summary, "statistics": stats}
+    if args.json:
+        emit_json(doc)
+        return int(ExitCode.OK)
+    scn, link = meta["scenario"], meta["link"]
+    imp = link["impairment"]
+    out.print(f"[bold]{escape(args.trace)}[/]  ({meta['format']})")
+    out.print(f"  scenario   {scn['n_aircraft']} aircraft, {scn['density']} veh/km², {scn['duration_s']} s, seed {scn['seed']}, episodes {', '.join(scn['episodes']) or 'none'}")
+    out.print(f"  link       {imp['name']} ({imp['mean_latency_ms']} ms / {imp['jitter_ms']} ms / {imp['loss'] * 100:g} %), range {link['range_m']} m")
+    rates = meta["faults"]["rates"]
+    out.print(f"  faults     {', '.join(f'{k}={v}' for k, v in rates.items()) or 'none'}")
+    out.print(f"  receivers  {', '.join(str(r) for r in meta['receivers'])}")
+    if stats:
+        out.print(f"  messages   {stats['messages']} in {stats['chunks']} chunks, {(stats['endNs'] - stats['startNs']) / 1e9:.1f} s")
+    if summary:
+        out.print(f"  frames     " + ", ".join(f"{k} {v}" for k, v in summary.get("frames", {}).items()))
+    return int(ExitCode.OK)
+
+
+# -- replay -----------------------------------------------------------------------
+
+
+def _replay(path: str, authenticate: bool, deadline_ms: int = 250) -> Any:
+    from ..traces.replay import replay_trace
+
+    with _translate(), _progress("replaying" + ("" if authenticate else " (no auth)"), None) as bar:
+        return replay_trace(path, authenticate=authenticate, deadline_ms=deadline_ms, progress=lambda d, t: bar(d, t))
+
+
+def run_replay(args: argparse.Namespace) -> int:
+    result = _replay(args.trace, not args.no_auth, args.deadline_ms)
+    doc = result.to_dict()
+    doc["trace"] = args.trace
+    if args.json:
+        emit_json(doc)
+        return int(ExitCode.OK)
+    table = Table(title=f"{args.trace}: label x verdict" + ("" if result.authenticate else " (authentication disabled)"))
+    for col in ("label", "ACCEPT", "DEGRADE", "REJECT", "as expected", "main reason"):
+        table.add_column(col, justify="left" if col in ("label", "main reason") else "right")
+    for row in doc["byLabel"]:
+        main = next(iter(row["reasons"].items()), ("", 0))
+        table.add_row(row["label"], str(row["ACCEPT"]), str(row["DEGRADE"]), str(row["REJECT"]), f"{row['expected']}/{row['total']}", f"{main[0]} ({main[1]})")
+    out.print(table)
+    link = doc["link"]
+    out.print(f"invalid messages rejected  {doc['invalidRejected']} / {doc['invalid']}")
+    out.print(f"bad accepts                {doc['badAccepts']}" + (f"  ({', '.join(f'{k} {v}' for k, v in doc['badAcceptsByLabel'].items())})" if doc["badAccepts"] else ""))
+    out.print(f"genuine rejected           {doc['genuineRejected']} / {doc['genuine']}")
+
+    def fmt(v: Any, unit: str = "") -> str:
+        return "n/a" if v is None else f"{v}{unit}"
+
+    out.print(f"PRR                        {fmt(link['prr'])} (ground truth within range), {fmt(link['prrSequence'])} (from sequence gaps)")
+    out.print(f"latency                    mean {fmt(link['latencyMeanMs'], ' ms')}, p95 {fmt(link['latencyP95Ms'], ' ms')}")
+    out.print(f"deadline-miss rate         {fmt(link['deadlineMissRate'])} (> {link['deadlineMs']} ms)")
+    out.print(f"information age            {fmt(link['informationAgeMs'], ' ms')} (time average)")
+    return int(ExitCode.OK)
+
+
+# -- export / import --------------------------------------------------------------
+
+
+def run_export(args: argparse.Namespace) -> int:
+    from ..traces import read_metadata
+    from ..traces.pcap import export_capture
+
+    with _translate():
+        read_metadata(args.trace)
+    _check_output(args.output, args.force)
+    try:
+        with _translate():
+            n = export_capture(args.trace, args.output, format=args.format)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(args.output)
+        raise
+    if args.json:
+        emit_json({"trace": args.trace, "output": args.output, "frames": n})
+    else:
+        out.print(f"wrote {escape(args.output)}: {n} frames")
+    return int(ExitCode.OK)
+
+
+def run_import(args: argparse.Namespace) -> int:
+    from ..traces import read_metadata
+    from ..traces.pcap import import_capture
+
+    meta = None
+    if args.metadata_from:
+        with _translate():
+            meta = read_metadata(args.metadata_from)[0]
+    if not Path(args.capture).is_file():
+        raise CliError(f"{args.capture}: no such file")
+    _check_output(args.output, args.force)
+    try:
+        with _translate():
+            n = import_capture(args.capture, args.output, metadata=meta)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(args.output)
+        raise
+    if args.json:
+        emit_json({"capture": args.capture, "output": args.output, "frames": n})
+    else:
+        out.print(f"wrote {escape(args.output)}: {n} frames")
+    return int(ExitCode.OK)
+
+
+# -- integrity --------------------------------------------------------------------
+
+INTEGRITY_FAULTS = ("spoof", "replay", "mixed")
+INTEGRITY_DENSITIES = (50.0, 150.0)
+
+
+def integrity_rows(paths: list[str]) -> list[dict[str, Any]]:
+    """One row per trace: its fault families and density, invalid messages
+    rejected and bad accepts with authentication, bad accepts without."""
+    from ..traces import read_metadata
+
+    rows = []
+    for path in paths:
+        with _translate():
+            meta = read_metadata(path)[0]
+        on = _replay(path, True)
+        off = _replay(path, False)
+        rows.append(
+            {
+                "trace": path,
+                "faults": ",".join(meta["faults"]["rates"]) or "none",
+                "density": meta["scenario"]["density"],
+                "impairment": meta["link"]["impairment"]["name"],
+                "frames": on.frames,
+                "invalid": on.invalid,
+                "authInvalidRejected": on.invalid_rejected,
+                "authBadAccepts": on.bad_accepts,
+                "noAuthInvalidRejected": off.invalid_rejected,
+                "noAuthBadAccepts": off.bad_accepts,
+            }
+        )
+    return rows
+
+
+def run_integrity(args: argparse.Namespace) -> int:
+    from ..traces import FaultConfig, LinkModel, ScenarioConfig, TraceConfig, generate_trace, impairment_class
+
+    paths = list(args.traces)
+    tmp: tempfile.TemporaryDirectory[str] | None = None
+    if not paths:
+        tmp = tempfile.TemporaryDirectory(prefix="v2v-integrity-")
+        with _translate():
+            link = LinkModel(impairment=impairment_class(args.impairment))
+            for fam in INTEGRITY_FAULTS:
+                for density in INTEGRITY_DENSITIES:
+                    cfg = TraceConfig(
+                        scenario=ScenarioConfig(n_aircraft=args.aircraft, density=density, duration_s=args.duration, seed=args.seed),
+                        link=link,
+                        faults=FaultConfig(rates={fam: args.rate}),
+                    )
+                    path = os.path.join(tmp.name, f"{fam}-{int(density)}.mcap")
+                    with _progress(f"generating {fam} @ {density:g}", args.duration) as bar:
+                        generate_trace(cfg, path, progress=lambda t: bar(t))
+                    paths.append(path)
+    try:
+        rows = integrity_rows(paths)
+    finally:
+        if tmp is not None:
+            tmp.cleanup()
+    if tmp is not None:
+        for row in rows:
+            row["trace"] = None
+    failed = any(row["authBadAccepts"] for row in rows)
+    if args.json:
+        emit_json({"rows": rows, "ok": not failed})
+    else:
+        table = Table(title="Integrity under attack")
+        for col in ("fault", "veh/km²", "invalid", "auth: rejected", "auth: bad accepts", "no auth: bad accepts"):
+            table.add_column(col, justify="left" if col == "fault" else "right")
+        for row in rows:
+            table.add_row(
+                row["faults"], f"{row['density']:g}", str(row["invalid"]),
+                f"{row['authInvalidRejected']} ({100 * row['authInvalidRejected'] / max(row['invalid'], 1):.1f} %)",
+                str(row["authBadAccepts"]),
+                f"{row['noAuthBadAccepts']} ({100 * row['noAuthBadAccepts'] / max(row['invalid'], 1):.1f} %)",
+            )  # fmt: skip
+        out.print(table)
+    return int(ExitCode.FAILURE if failed else ExitCode.OK)
