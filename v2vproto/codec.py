@@ -10,6 +10,15 @@ Compilation is lazy (nothing is compiled at import) and cached on disk with
 asn1tools' compile cache, keyed by the module text, so a changed schema is
 recompiled automatically.
 
+The UPER codec has a fast path: :mod:`v2vproto._fastuper` generates, once per
+process and type, a decoder and an encoder of plain integer bit arithmetic
+from the compiled type tree.  It returns exactly what asn1tools returns, and
+on any irregularity (extension additions, out-of-range values, short input,
+trailing bytes, non-zero padding, a value not in plain form) it steps aside
+and asn1tools runs as before, so every error keeps its field path and rule.
+``V2V_FAST_CODEC=0`` in the environment (or ``codec.fast = False``) turns
+the fast path off.
+
 Every failure is one of two typed errors carrying the type, the field path and
 the spec rule: :class:`EncodeError` and :class:`DecodeError`.  Decoding is
 strict: trailing bytes after the PDU are an error [ENC-003], and the top-level
@@ -29,6 +38,7 @@ from asn1tools.codecs import oer as _oer
 from asn1tools.codecs import per as _per
 from asn1tools.codecs import uper as _uper
 
+from . import _fastuper
 from ._resources import resource_path
 
 __all__ = [
@@ -116,6 +126,26 @@ class Codec:
         self._files = [str(resource_path("asn1", name)) for name in files]
         self._codec = codec
         self._rule_prefix = rule_prefix
+        #: Use the generated fast path (UPER only); asn1tools stays the reference.
+        self.fast = codec == "uper" and os.environ.get("V2V_FAST_CODEC", "1") != "0"
+        self._fast_dec: dict[str, Any] = {}
+        self._fast_enc: dict[str, Any] = {}
+
+    def _fast_path(self, table: dict[str, Any], type_name: str, build: Any) -> Any:
+        """The generated fast function for ``type_name`` (None: not available)."""
+        try:
+            return table[type_name]
+        except KeyError:
+            pass
+        fn = None
+        compiled = self.spec._types.get(type_name)
+        if compiled is not None:
+            try:
+                fn = build(compiled)
+            except _fastuper.Unsupported:
+                fn = None
+        table[type_name] = fn
+        return fn
 
     @property
     def encoding(self) -> str:
@@ -140,6 +170,15 @@ class Codec:
 
     def encode(self, type_name: str, value: Any) -> bytes:
         """Encode ``value`` as ``type_name``, checking every constraint [ENC-004]."""
+        if self.fast:
+            fast = self._fast_enc.get(type_name, False)
+            if fast is False:
+                fast = self._fast_path(self._fast_enc, type_name, _fastuper.build_encoder)
+            if fast is not None:
+                try:
+                    return fast(value)
+                except _fastuper.Fallback:
+                    pass
         self._check_type(type_name, EncodeError)
         try:
             return bytes(self.spec.encode(type_name, value, check_types=True, check_constraints=True))
@@ -156,6 +195,15 @@ class Codec:
 
     def decode(self, type_name: str, data: bytes) -> Any:
         """Decode exactly one ``type_name`` from ``data``; trailing bytes are an error."""
+        if self.fast and data.__class__ is bytes:
+            fast = self._fast_dec.get(type_name, False)
+            if fast is False:
+                fast = self._fast_path(self._fast_dec, type_name, _fastuper.build_decoder)
+            if fast is not None:
+                try:
+                    return fast(data)
+                except _fastuper.Fallback:
+                    pass
         value, length = self.decode_prefix(type_name, data)
         if length != len(data):
             raise DecodeError(
