@@ -56,7 +56,7 @@ def _expired_key(entry: Any) -> tuple[Any, ...]:
 def _query_keys(what: str, answer: dict[str, Any]) -> set[tuple[Any, ...]]:
     items = answer.get(what) or []
     if what == "neighbors":
-        return {(n.get("stationId"),) if isinstance(n, dict) else ("?", repr(n)) for n in items}
+        return {(n.get("stationId"), n.get("sequence"), n.get("authority")) if isinstance(n, dict) else ("?", repr(n)) for n in items}
     return {
         (t.get("initiator"), t.get("transactionId"), t.get("state")) if isinstance(t, dict) else ("?", repr(t))
         for t in items
@@ -225,20 +225,31 @@ def _run_one(
             shown = {k: v for k, v in answer.items() if k != "id"}
             ex = Exchange(step.role, step.note, request, step.expected, shown)
             result.exchanges.append(ex)
+            expected_ok = step.expected is None or step.expected.get("ok", True)
             if not answer["ok"]:
                 code = answer["error"]["code"]
-                ex.outcome, ex.detail = "error", f"{code}: {answer['error'].get('message', '')}"
+                ex.detail = f"{code}: {answer['error'].get('message', '')}"
+                if not expected_ok and code == step.expected["error"]["code"]:  # type: ignore[index]
+                    continue  # refused, as the oracle refuses [IUT-017]
                 if code == "UNSUPPORTED":
+                    ex.outcome = "error"
                     result.verdict = Verdict.UNSUPPORTED
                     result.message = f"IUT answered {step.op} with UNSUPPORTED: {answer['error'].get('message', '')}"
-                else:
+                    return _done(result, t0)
+                if expected_ok and not (step.op == "trigger" and code == "BAD_REQUEST"):
+                    ex.outcome = "error"
                     result.verdict = Verdict.ERROR
                     result.message = f"IUT answered {step.op} with error {ex.detail}"
                     result.stderr = iut.stderr_tail()
-                return _done(result, t0)
-            if step.op in ("reset", "configure"):
+                    return _done(result, t0)
+                want = "a response" if expected_ok else f"error {step.expected['error']['code']}"  # type: ignore[index]
+                cmp = Comparison("mismatch", f"refused with {ex.detail}, expected {want}", case.rules[0] if case.rules else None)
+            elif not expected_ok:
+                cmp = Comparison("mismatch", f"answered, expected a refusal ({step.expected['error']['message']})", case.rules[0] if case.rules else None)  # type: ignore[index]
+            elif step.op in ("reset", "configure"):
                 continue
-            cmp = compare(step, answer, tx_state, tx_checker)
+            else:
+                cmp = compare(step, answer, tx_state, tx_checker)
             if cmp.outcome == "match":
                 continue
             ex.detail = cmp.detail

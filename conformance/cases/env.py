@@ -13,7 +13,8 @@ Stations:
   (basic functions) are trusted peers;
 * **1005** holds a ticket that expired before the suite's time origin,
   **1006** one that is not yet valid (each from its own trusted root);
-* **1007** holds a ticket whose SSP is of an unknown version (grants nothing);
+* **1007** holds a ticket whose SSP is of an unknown version (outside its CA's
+  range), **1008** one whose SSP grants no coordination function;
 * the *rogue* PKI re-issues 1002 under a root nobody trusts.
 """
 
@@ -47,6 +48,7 @@ PEER2 = 1004
 EXPIRED_ID = 1005
 FUTURE_ID = 1006
 BAD_SSP_ID = 1007
+NO_FUNCTION_ID = 1008
 
 SEED = "v2vproto-conformance"
 
@@ -75,7 +77,9 @@ class Environment:
         """The fields of the ``configure`` request [IUT-012]."""
         anchors = [self.main.root, self.expired.root, self.future.root]
         known = [self.main.aa, self.expired.aa, self.future.aa, self.rogue.aa, self.rogue.root]
-        known += [c for sid, c in sorted(self.credentials.items()) if sid != IUT_ID]
+        # 1004's ticket is not known in advance: it must be learnt from a
+        # certificate-signed frame [SEC-031]
+        known += [c for sid, c in sorted(self.credentials.items()) if sid not in (IUT_ID, PEER2)]
         me = self.credentials[IUT_ID]
         return {
             "time": time,
@@ -114,7 +118,8 @@ class Environment:
         ms = t // MS
         initiator = sender if initiator is None else initiator
         kind, body = messages.example_coordination(lifecycle, function, generationTime=ms)
-        nb = ms if not_before is None else not_before // MS
+        # every transaction of the suite has its window start at T0 unless told
+        nb = T0 // MS if not_before is None else not_before // MS
         body.update(
             sender=sender,
             sequenceNumber=seq,
@@ -174,17 +179,19 @@ def environment() -> Environment:
     creds: dict[int, Credential] = dict(main.aircraft)
     creds[EXPIRED_ID] = expired.aircraft[EXPIRED_ID]
     creds[FUTURE_ID] = future.aircraft[FUTURE_ID]
-    # a ticket whose SSP has an unknown format version: it grants no function [PKI-012]
     from v2vproto.security.crypto import private_key_from_seed
 
-    key = private_key_from_seed(SEED, f"aircraft-{BAD_SSP_ID}")
-    cert = issue_certificate(
-        subject_key=key.public_key(),
-        issuer=main.aa,
-        start=main.start,
-        duration=("years", 2),
-        station_id=BAD_SSP_ID,
-        app_permissions={main.psid: bytes((2, 0xFF))},
-    )
-    creds[BAD_SSP_ID] = Credential(cert, key)
+    # 1007: an SSP of an unknown format version, outside the CA's range [PKI-022];
+    # 1008: an SSP of the right version granting no function [PKI-010]
+    for sid, ssp in ((BAD_SSP_ID, bytes((2, 0xFF))), (NO_FUNCTION_ID, bytes((1, 0x00)))):
+        key = private_key_from_seed(SEED, f"aircraft-{sid}")
+        cert = issue_certificate(
+            subject_key=key.public_key(),
+            issuer=main.aa,
+            start=main.start,
+            duration=("years", 2),
+            station_id=sid,
+            app_permissions={main.psid: ssp},
+        )
+        creds[sid] = Credential(cert, key)
     return Environment(main, expired, future, rogue, creds, {OPERATOR: rogue.aircraft[OPERATOR]})

@@ -30,6 +30,9 @@ COMMANDS = [
     "wireshark",
     "campaign",
     "trace",
+    "conformance",
+    "iut",
+    "spec",
 ]
 
 DESCRIPTION = """\

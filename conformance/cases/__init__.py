@@ -1,0 +1,128 @@
+"""The conformance catalog.
+
+:func:`catalog` builds every family's cases (:mod:`.families`) on the suite's
+environment (:mod:`.env`) and fills in each step's expected answer by running
+the case's trace through a fresh reference oracle, in process
+(:class:`conformance.iut.ReferenceIut`).  Expected answers are therefore
+never written by hand; the tests check that they make sense (a tampered frame
+is REJECT, a replay is REPLAYED_SPDU, ...).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from functools import cache
+from typing import Any
+
+from ..model import Case, Step
+from .env import IUT_ID, PEER2, T0, environment
+from .families import FAMILIES
+from .txchecks import check_trigger
+
+__all__ = ["FAMILIES", "catalog", "configure_for", "configure_for_receiver", "coverage", "oracle_answers", "tx_checker"]
+
+tx_checker = check_trigger
+
+
+def configure_for(case: Case) -> dict[str, Any]:
+    """The ``configure`` request fields of ``case`` [IUT-012]."""
+    from ..iut import config_parameters
+
+    params = {**config_parameters(), **case.parameters}
+    return environment().configure(params)
+
+
+def configure_for_receiver() -> dict[str, Any]:
+    """A reference receiver's configuration (station 1004, knowing the IUT's
+    ticket) for the transmit-side check "accepted"."""
+    from ..iut import config_parameters
+    from ..protocol import b64encode
+
+    env = environment()
+    fields = env.configure(config_parameters())
+    me = env.credentials[PEER2]
+    fields["identity"] = {**fields["identity"], "stationId": PEER2, "certificate": b64encode(me.certificate.coer)}
+    from .env import _pem
+
+    fields["identity"]["privateKey"] = _pem(me)
+    fields["certificates"].append(b64encode(env.credentials[IUT_ID].certificate.coer))
+    return fields
+
+
+def oracle_answers(case: Case) -> tuple[Step, ...]:
+    """``case``'s steps with the reference oracle's answers filled in."""
+    from ..iut import ReferenceIut
+
+    oracle = ReferenceIut()
+    n = 0
+
+    def ask(op: str, fields: dict[str, Any]) -> dict[str, Any]:
+        nonlocal n
+        n += 1
+        answer = oracle.handle({"id": n, "op": op, **fields})
+        answer.pop("id", None)
+        return answer
+
+    for op, fields in (("reset", {}), ("configure", configure_for(case))):
+        answer = ask(op, fields)
+        if not answer["ok"]:
+            raise RuntimeError(f"{case.id}: the oracle refused {op}: {answer['error']}")
+    steps = []
+    tx_state: dict[str, Any] = {}
+    for step in case.steps:
+        answer = ask(step.op, step.fields)
+        done = replace(step, expected=answer)
+        if step.op == "trigger" and answer["ok"]:
+            problems = check_trigger(done, answer, tx_state)
+            if problems:  # the oracle must pass its own transmit checks
+                raise RuntimeError(f"{case.id}: the reference fails its own transmit check: {problems}")
+        steps.append(done)
+    return tuple(steps)
+
+
+@cache
+def _catalog() -> tuple[Case, ...]:
+    env = environment()
+    cases: list[Case] = []
+    seen: set[str] = set()
+    for builder in FAMILIES.values():
+        for case in builder(env):
+            if case.id in seen:
+                raise RuntimeError(f"duplicate case ID {case.id}")
+            seen.add(case.id)
+            cases.append(case.with_steps(oracle_answers(case)))
+    return tuple(cases)
+
+
+def catalog() -> list[Case]:
+    """Every case, in catalog order, with the oracle's answers."""
+    return list(_catalog())
+
+
+def coverage() -> dict[str, Any]:
+    """The rules x cases matrix (``v2v spec coverage --json``)."""
+    from v2vproto.spec_rules import load_rules
+
+    rules = load_rules()
+    cases = catalog()
+    by_rule: dict[str, list[str]] = {rid: [] for rid in sorted(rules)}
+    unknown: set[str] = set()
+    for c in cases:
+        for rid in c.rules:
+            if rid in by_rule:
+                by_rule[rid].append(c.id)
+            else:
+                unknown.add(rid)
+    uncovered = [rid for rid, ids in by_rule.items() if not ids]
+    return {
+        "rules": {
+            rid: {"level": rules[rid].level, "file": rules[rid].file, "section": rules[rid].section, "cases": ids}
+            for rid, ids in by_rule.items()
+        },
+        "uncovered": uncovered,
+        "unknown": sorted(unknown),
+        "summary": {"rules": len(by_rule), "covered": len(by_rule) - len(uncovered), "uncovered": len(uncovered), "cases": len(cases)},
+    }
+
+
+

@@ -1,0 +1,333 @@
+"""Deliberately faulty IUTs: each one small, honest deviation from the
+reference station, which the suite must catch.
+
+Every fault is a subclass of :class:`~conformance.iut.ReferenceIut` (or of
+the reference station, the trust store, or one of the station's bounded
+structures) that changes one thing.  Beside each fault, as data, are the
+cases expected to FAIL against it (``expected_failures``); the self-test
+(tests/test_conformance_faulty.py) runs each faulty IUT as a subprocess and
+checks that exactly those cases fail.  ``v2v iut --fault NAME`` runs one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from v2vproto.security import Credential, TrustStore, sign_data
+from v2vproto.security import _oer
+from v2vproto.security.ssp import ALL_FUNCTIONS, make_ssp
+from v2vproto.station import ReferenceStation, Role
+from v2vproto.station.replay import ReplayCache
+from v2vproto.station.sequence import SequenceTracker
+from v2vproto.station.transactions import Transaction
+
+from .iut import ReferenceIut
+
+__all__ = ["FAULTS", "Fault"]
+
+
+@dataclass(frozen=True)
+class Fault:
+    name: str
+    description: str
+    #: the spec rules the fault breaks
+    rules: tuple[str, ...]
+    factory: Callable[[], ReferenceIut]
+    #: the cases that must FAIL against it (the self-test checks this exactly)
+    expected_failures: tuple[str, ...]
+
+
+def _station_iut(station_cls: type[ReferenceStation], name: str) -> type[ReferenceIut]:
+    """A ReferenceIut whose station is ``station_cls``."""
+
+    class _Iut(ReferenceIut):
+        implementation = {"name": f"faulty IUT: {name}", "version": "0"}
+
+        def make_station(self, config: Any, trust: TrustStore, credential: Credential) -> Any:
+            return station_cls(config, trust, credential)
+
+    _Iut.__name__ = f"FaultyIut_{name.replace('-', '_')}"
+    return _Iut
+
+
+# -- receive side -------------------------------------------------------------------
+
+
+class _NoReplayCache(ReplayCache):
+    def check(self, sender: int, kind: str, generation_time: int, seq: int) -> str | None:
+        return None  # FAULT: never a replay [RPL-001]
+
+
+class NoReplayCheckStation(ReferenceStation):
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        c = self.config
+        self._replay = _NoReplayCache(c.us.replay_window, c.replay_per_sender, c.max_senders)
+
+
+class _WideClockIut(ReferenceIut):
+    implementation = {"name": "faulty IUT: clock-tolerance-5s", "version": "0"}
+
+    def station_config(self, parameters: dict[str, Any]) -> Any:
+        # FAULT: a +-5 s clock tolerance instead of the configured one [RLV-001]
+        return dataclasses.replace(super().station_config(parameters), future_tolerance_ms=5_000)
+
+
+class _StaleAsFreshIut(ReferenceIut):
+    implementation = {"name": "faulty IUT: stale-as-fresh", "version": "0"}
+
+    def station_config(self, parameters: dict[str, Any]) -> Any:
+        # FAULT: the information age is never held against a frame [RLV-002], [DEG-001]
+        day = 86_400_000
+        return dataclasses.replace(
+            super().station_config(parameters),
+            max_age_beacon_ms=day,
+            max_age_coordination_ms=day,
+            replay_window_ms=day,
+            tactical_deadline_ms=day,
+        )
+
+
+class NeverExpireStation(ReferenceStation):
+    def _step(self, tx: Transaction, inp: Any, nxt: Any, by: int, body: dict[str, Any], now: int) -> Any:
+        event = super()._step(tx, inp, nxt, by, body, now)
+        if tx.state.name == "COMMITTED":
+            tx.deadline = 1 << 62  # FAULT: a commitment never ends [LIF-006]
+        return event
+
+
+class OutsiderCommitStation(ReferenceStation):
+    """FAULT: membership is judged from the participant list the message
+    claims, not from the proposal's [LIF-003]."""
+
+    _claimed: tuple[int, ...] = ()
+
+    def _role(self, tx: Any, initiator: int, participants: tuple[int, ...], who: int) -> Role:  # type: ignore[override]
+        if tx is not None and who != initiator and who in self._claimed and who not in tx.participants:
+            return Role.FINAL_RESPONDER
+        return ReferenceStation._role(tx, initiator, participants, who)
+
+    def _plan(self, body: dict[str, Any], sender: int, gen: int) -> tuple[Any, ...]:
+        tx = self._tx.get((body["initiator"], body["transactionId"]))
+        if tx is None:
+            return super()._plan(body, sender, gen)
+        self._claimed = tuple(body["participants"])
+        try:  # the claimed list is not held against the proposal's terms either
+            return super()._plan({**body, "participants": list(tx.participants)}, sender, gen)
+        finally:
+            self._claimed = ()
+
+
+def _rebuilt_tbs(sf: Any) -> bytes:
+    """The tbsData re-encoded from the parsed header fields (what the fault
+    signature-over-reencoding verifies over, instead of the received octets)."""
+    header: dict[str, Any] = {"psid": sf.psid, "generationTime": sf.generation_time}
+    if sf.expiry_time is not None:
+        header["expiryTime"] = sf.expiry_time
+    if sf.generation_location is not None:
+        loc = sf.generation_location
+        header["generationLocation"] = {"latitude": loc.latitude, "longitude": loc.longitude, "elevation": loc.elevation}
+    return _oer.encode(
+        "ToBeSignedData",
+        {"payload": {"data": {"protocolVersion": 3, "content": ("unsecuredData", sf.payload)}}, "headerInfo": header},
+    )
+
+
+class ReencodingVerifyStation(ReferenceStation):
+    def _authenticate(self, sf: Any) -> Any:
+        # FAULT: the signature is checked over a re-encoding of the parsed
+        # header, not over the tbsData octets received [SEC-011], [TRU-005]
+        return super()._authenticate(dataclasses.replace(sf, tbs_octets=_rebuilt_tbs(sf)))
+
+
+class _NoSignatureKey:
+    """Stands in for a public key: "verifies" anything."""
+
+    def verify(self, *args: Any, **kwargs: Any) -> None:
+        return None
+
+
+class _UncheckedSignatureStore(TrustStore):
+    """Hands out certificates whose key accepts any signature."""
+
+    def lookup(self, hashed_id8: bytes) -> Any:
+        cert = super().lookup(hashed_id8)
+        return None if cert is None else _unchecked(cert)
+
+    def certificate_from_bytes(self, coer: bytes) -> Any:
+        return _unchecked(super().certificate_from_bytes(coer))
+
+    def validate_chain(self, cert: Any, at_time: int) -> Any:
+        return super().validate_chain(getattr(cert, "_original", cert), at_time)
+
+
+def _unchecked(cert: Any) -> Any:
+    fake = dataclasses.replace(cert, public_key=_NoSignatureKey())
+    object.__setattr__(fake, "_original", cert)
+    return fake
+
+
+class _NoSignatureIut(ReferenceIut):
+    implementation = {"name": "faulty IUT: no-signature-check", "version": "0"}
+
+    def make_trust_store(self) -> TrustStore:
+        # FAULT: chains are checked, signatures never are [TRU-005]
+        return _UncheckedSignatureStore()
+
+
+class SspIgnoredStation(ReferenceStation):
+    def _authenticate(self, sf: Any) -> Any:
+        cert = super()._authenticate(sf)
+        # FAULT: the SSP is read as granting every function [TRU-007]
+        return dataclasses.replace(cert, psid_ssps={**cert.psid_ssps, self.config.psid: make_ssp(ALL_FUNCTIONS)})
+
+
+class _PlainSequenceTracker(SequenceTracker):
+    """FAULT: sequence numbers compared as plain integers, no wrap-around [SEQ-001]."""
+
+    def coordination_in_order(self, sender: int, seq: int) -> bool:
+        entry = self.last(sender, "coordination")
+        return entry is None or seq > entry[0]
+
+    def beacon_is_newer(self, sender: int, seq: int, generation_time: int) -> bool:
+        entry = self.last(sender, "beacon")
+        return entry is None or (seq > entry[0] and generation_time > entry[1])
+
+
+class SequenceWrapBugStation(ReferenceStation):
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._seq = _PlainSequenceTracker(self.config.us.sequence_memory, self.config.max_senders)
+
+
+class _TimelessChainStore(TrustStore):
+    def validate_chain(self, cert: Any, at_time: int) -> Any:
+        # FAULT: the chain is checked, its validity at the generation time is not [TRU-003]
+        return super().validate_chain(cert, cert.validity[0])
+
+
+class _TimelessChainIut(ReferenceIut):
+    implementation = {"name": "faulty IUT: certificate-validity-ignored", "version": "0"}
+
+    def make_trust_store(self) -> TrustStore:
+        return _TimelessChainStore()
+
+
+# -- transmit side ------------------------------------------------------------------
+
+
+class StuckBeaconSequenceStation(ReferenceStation):
+    def build_beacon(self, state: dict[str, Any], now: int) -> bytes:
+        seq = self._beacon_seq
+        frame = super().build_beacon(state, now)
+        self._beacon_seq = seq  # FAULT: the beacon counter never advances [TX-002]
+        return frame
+
+
+class AlwaysDigestStation(ReferenceStation):
+    def _sign(self, payload: bytes, now: int, cred: Credential) -> bytes:
+        # FAULT: never includes the full certificate [TX-005], [SEC-022]
+        return sign_data(payload, credential=cred, generation_time=now, psid=self.config.psid, signer="digest")
+
+
+def _faults() -> dict[str, Fault]:
+    items = [
+        Fault(
+            "no-replay-check",
+            "accepts any frame seen before: the replay cache is never consulted",
+            ("RPL-001", "RPL-002", "RPL-004"),
+            _station_iut(NoReplayCheckStation, "no-replay-check"),
+            # RPL-001-c, -d: the replayed PROPOSE / COMMIT is still rejected, by the
+            # lifecycle (NON-STRICT); RPL-002-b likewise by the signature
+            ("RPL-001-a", "RPL-001-b", "RPL-001-e", "RPL-004-a"),
+        ),
+        Fault(
+            "clock-tolerance-5s",
+            "accepts frames generated up to 5 s in the future (the tolerance is 100 ms)",
+            ("RLV-001",),
+            _WideClockIut,
+            ("RLV-001-b", "RLV-001-c", "RLV-001-d"),
+        ),
+        Fault(
+            "stale-as-fresh",
+            "ignores the information age: stale frames are neither degraded nor rejected",
+            ("RLV-002", "DEG-001"),
+            _StaleAsFreshIut,
+            # GEN-003-a, RCV-001-a: still rejected, for another reason (NON-STRICT)
+            ("RLV-002-a", "RLV-002-b", "RLV-002-c", "RLV-002-d", "RLV-002-e", "RCV-010-a", "DEG-001-a", "SEQ-004-a"),
+        ),
+        Fault(
+            "commitments-never-expire",
+            "a commitment stays committed after its validity window ends",
+            ("LIF-006", "GEN-005"),
+            _station_iut(NeverExpireStation, "commitments-never-expire"),
+            ("LIF-006-a",),
+        ),
+        Fault(
+            "commit-from-non-participant",
+            "takes a COMMIT or ABORT from a station outside the participants as a responder's",
+            ("LIF-003",),
+            _station_iut(OutsiderCommitStation, "commit-from-non-participant"),
+            ("LIF-003-a", "LIF-003-b"),
+        ),
+        Fault(
+            "signature-over-reencoding",
+            "verifies the signature over a re-encoding of the parsed header, not the received tbsData",
+            ("SEC-011", "TRU-005"),
+            _station_iut(ReencodingVerifyStation, "signature-over-reencoding"),
+            ("SEC-011-a",),
+        ),
+        Fault(
+            "no-signature-check",
+            "resolves the signer and checks the chain, but never verifies the signature",
+            ("TRU-005", "SEC-010"),
+            _NoSignatureIut,
+            # TRU-005-e is rejected by the lifecycle (NON-STRICT); RPL-002-a's forged
+            # preamble is accepted (INCONCLUSIVE)
+            ("TRU-005-a", "TRU-005-b", "TRU-005-c", "TRU-005-d", "DEG-007-a"),
+        ),
+        Fault(
+            "ssp-ignored",
+            "reads every SSP as granting every coordination function",
+            ("TRU-007", "PKI-011"),
+            _station_iut(SspIgnoredStation, "ssp-ignored"),
+            ("TRU-007-a", "TRU-007-c", "TRU-007-d"),
+        ),
+        Fault(
+            "sequence-wrap-bug",
+            "compares sequence numbers as plain integers: 0 after 65535 is taken as older",
+            ("SEQ-001",),
+            _station_iut(SequenceWrapBugStation, "sequence-wrap-bug"),
+            ("SEQ-001-a", "SEQ-001-b", "SEQ-001-c", "SEQ-001-d"),
+        ),
+        Fault(
+            "certificate-validity-ignored",
+            "checks the chain but not that the ticket is valid at the generation time",
+            ("TRU-003", "PKI-024"),
+            _TimelessChainIut,
+            ("TRU-003-a", "TRU-003-b"),
+        ),
+        Fault(
+            "beacon-sequence-stuck",
+            "sends every beacon with the same sequence number",
+            ("TX-002", "MSG-012"),
+            _station_iut(StuckBeaconSequenceStation, "beacon-sequence-stuck"),
+            ("TX-002-a", "TX-005-a", "TX-001-b"),
+        ),
+        Fault(
+            "always-digest",
+            "never includes its full certificate as signer, only the digest",
+            ("TX-005", "SEC-022"),
+            _station_iut(AlwaysDigestStation, "always-digest"),
+            # TX-001-a, TX-007-b, TX-007-d: a preamble beacon or proposal fails (INCONCLUSIVE)
+            ("TX-003-a", "TX-002-a", "TX-005-a", "TX-001-b", "TX-004-a", "TX-006-a", "TX-007-a"),
+        ),
+    ]
+    return {f.name: f for f in items}
+
+
+#: name -> fault, in the order ``v2v iut --list-faults`` shows them.
+FAULTS: dict[str, Fault] = _faults()

@@ -1,0 +1,186 @@
+"""``v2v conformance``: list the conformance cases and run them against an
+implementation under test (spec/iut-protocol.md)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Any
+
+from rich.markup import escape
+
+from ._common import CliError, ExitCode, emit_json, err, open_output, out
+
+HELP = "list the conformance cases or run them against an implementation under test"
+
+DESCRIPTION = """\
+The conformance suite: cases tied to the spec's rule IDs, each a
+deterministic trace of IUT-protocol requests with the reference oracle's
+answers (spec/iut-protocol.md).
+
+  list   the cases (a dry run: nothing is started)
+  run    run them against an IUT adapter, started as a command (--iut) or
+         already listening on TCP (--iut-tcp)
+
+Case IDs are <RULE>-<letter>, the rule being the one the case is mainly
+about (e.g. RPL-001-a); -k selects by ID, glob, family or rule ID.
+"""
+
+LIST_EPILOG = """\
+examples:
+  v2v conformance list                       every case
+  v2v conformance list -k replay             one family
+  v2v conformance list -k 'SEC-*' --json     as JSON, one object per case
+  v2v conformance list -k RPL-001-a --steps --json   a case's whole trace
+"""
+
+RUN_EPILOG = """\
+examples:
+  v2v conformance run --iut "v2v iut"                       the reference IUT
+  v2v conformance run --iut "v2v iut --fault no-replay-check"   a faulty one
+  v2v conformance run --iut "python my_adapter.py" -k security --junit out.xml
+  v2v conformance run --iut-tcp 127.0.0.1:7700 --json report.json --html report.html
+
+verdicts: PASS, FAIL, NON-STRICT (right verdict, other reason; FAIL with
+--strict), INCONCLUSIVE (a preamble went wrong), ERROR (the adapter crashed,
+hung or broke the protocol: it is restarted and the run goes on),
+UNSUPPORTED (needs a capability the IUT does not declare).
+
+exit status: 0 when no case is FAIL, ERROR or INCONCLUSIVE; 1 otherwise;
+2 on bad usage.
+"""
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("conformance", help=HELP, description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
+    csub = p.add_subparsers(title="subcommands", metavar="SUBCOMMAND")
+    p.set_defaults(func=lambda a: (p.print_help(), ExitCode.USAGE)[1])
+
+    lp = csub.add_parser("list", help="list the cases (dry run)", epilog=LIST_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    _selection(lp)
+    lp.add_argument("--json", action="store_true", help="one JSON object per case on standard output")
+    lp.add_argument("--steps", action="store_true", help="with --json: include each case's trace and the oracle's answers")
+    lp.set_defaults(func=run_list)
+
+    rp = csub.add_parser("run", help="run the cases against an IUT", epilog=RUN_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    target = rp.add_mutually_exclusive_group(required=True)
+    target.add_argument("--iut", metavar="CMD", help="the adapter command, e.g. \"v2v iut\" (split like a shell would)")
+    target.add_argument("--iut-tcp", metavar="HOST:PORT", help="connect to an adapter already listening on TCP")
+    _selection(rp)
+    rp.add_argument("--timeout", type=float, default=30.0, metavar="S", help="per-case timeout in seconds (default 30)")
+    rp.add_argument("--request-timeout", type=float, default=5.0, metavar="S", help="per-request timeout in seconds (default 5)")
+    rp.add_argument("--strict", action="store_true", help="a different reason code is a FAIL, not NON-STRICT")
+    rp.add_argument("--junit", metavar="FILE", help="write a JUnit XML report")
+    rp.add_argument("--json", metavar="FILE", dest="json_file", help="write the JSON report (- for standard output)")
+    rp.add_argument("--html", metavar="FILE", help="write an HTML report")
+    rp.add_argument("--force", action="store_true", help="overwrite existing report files")
+    rp.add_argument("--no-progress", action="store_true", help="no progress bar")
+    rp.add_argument("--show-passed", action="store_true", help="list passed cases in the summary too")
+    rp.set_defaults(func=run_run)
+
+
+def _selection(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "-k",
+        dest="select",
+        action="append",
+        default=[],
+        metavar="PATTERN",
+        help="select cases by ID, glob (e.g. 'RPL-*'), family or rule ID; repeatable; 'not PATTERN' excludes",
+    )
+
+
+def _cases(args: argparse.Namespace) -> list[Any]:
+    from conformance.cases import catalog
+    from conformance.runner import select_cases
+
+    cases = catalog()
+    chosen = select_cases(cases, args.select)
+    if not chosen:
+        raise CliError(f"no case matches {' '.join(args.select)!r} (see v2v conformance list)")
+    return chosen
+
+
+def run_list(args: argparse.Namespace) -> int:
+    cases = _cases(args)
+    if args.json:
+        for c in cases:
+            emit_json(c.describe() if args.steps else c.summary())
+        return ExitCode.OK
+    from rich.table import Table
+
+    table = Table(title=f"{len(cases)} conformance cases")
+    table.add_column("case", no_wrap=True)
+    table.add_column("family")
+    table.add_column("rules")
+    table.add_column("needs")
+    table.add_column("description", overflow="fold")
+    for c in cases:
+        table.add_row(c.id, c.family, ", ".join(c.rules), ", ".join(c.requires), escape(c.description))
+    out.print(table)
+    return ExitCode.OK
+
+
+def run_run(args: argparse.Namespace) -> int:
+    from conformance import report
+    from conformance.adapter import ProcessIut, TcpIut, parse_hostport
+    from conformance.cases import configure_for, tx_checker
+    from conformance.runner import run_cases
+
+    if args.timeout <= 0 or args.request_timeout <= 0:
+        raise CliError("--timeout and --request-timeout must be positive")
+    cases = _cases(args)
+    # refuse to overwrite before spending time on the run
+    outputs = {}
+    for name, path in (("junit", args.junit), ("json", args.json_file), ("html", args.html)):
+        if path:
+            outputs[name] = open_output(path, force=args.force)
+    if args.iut is not None:
+        try:
+            iut: Any = ProcessIut(args.iut, request_timeout=args.request_timeout)
+        except ValueError as exc:
+            raise CliError(f"--iut: {exc}") from None
+    else:
+        try:
+            host, port = parse_hostport(args.iut_tcp)
+        except ValueError as exc:
+            raise CliError(f"--iut-tcp: {exc}") from None
+        iut = TcpIut(host, port, request_timeout=args.request_timeout)
+
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    progress = Progress(
+        TextColumn("[bold]conformance"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TextColumn("{task.fields[last]}"),
+        console=err,
+        transient=True,
+        disable=args.no_progress or not err.is_terminal,
+    )
+    with progress:
+        task = progress.add_task("run", total=len(cases), last="")
+
+        def on_result(r: Any) -> None:
+            progress.update(task, advance=1, last=f"{r.case_id} {r.verdict.value}")
+
+        run = run_cases(
+            cases,
+            iut,
+            configure=configure_for,
+            tx_checker=tx_checker,
+            case_timeout=args.timeout,
+            strict=args.strict,
+            on_result=on_result,
+        )
+    report.print_summary(run, err if args.json_file == "-" else out, show_passed=args.show_passed)
+    writers = {"junit": report.render_junit, "json": lambda r: report.render_json(r).encode(), "html": lambda r: report.render_html(r).encode()}
+    import sys
+
+    for name, fh in outputs.items():
+        fh.write(writers[name](run))
+        fh.flush()
+        if fh is not sys.stdout.buffer:
+            fh.close()
+    return ExitCode.OK if run.ok else ExitCode.FAILURE
