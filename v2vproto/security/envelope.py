@@ -59,16 +59,11 @@ _LON_MIN, _LON_MAX = -1_799_999_999, 1_800_000_001
 
 
 def encode_psid_p(psid: int) -> bytes:
-    """The IEEE 1609.12 p-encoding of a PSID (1 to 4 octets)."""
-    if 0 <= psid <= 0x7F:
-        return bytes((psid,))
-    if psid <= 0x407F:
-        return (0x8000 + psid - 0x80).to_bytes(2, "big")
-    if psid <= 0x20407F:
-        return (0xC00000 + psid - 0x4080).to_bytes(3, "big")
-    if psid <= 0x1020407F:
-        return (0xE0000000 + psid - 0x204080).to_bytes(4, "big")
-    raise ValueError(f"PSID {psid} has no p-encoding")
+    """The IEEE 1609.12 p-encoding of a PSID (1 to 4 octets); one encoder,
+    shared with the WSMP framing (raises ValueError for an impossible PSID)."""
+    from ..wsmp import p_encode_psid
+
+    return p_encode_psid(psid)
 
 
 @dataclass(frozen=True)
