@@ -239,9 +239,11 @@ def generate_trace(
     output: str | os.PathLike[str] | IO[bytes],
     *,
     progress: Callable[[float], None] | None = None,
+    chunk_size: int = 1 << 20,
 ) -> GenerateResult:
     """Generate a trace into ``output`` (a path or a binary stream).
-    ``progress`` is called with the scenario time reached (seconds)."""
+    ``progress`` is called with the scenario time reached (seconds);
+    ``chunk_size`` is the MCAP chunk size (the writer's buffer)."""
     holder: dict[str, Any] = {}
     stats: dict[str, Any] = {}
     writer: TraceWriter | None = None
@@ -249,7 +251,7 @@ def generate_trace(
     def start(meta: dict[str, Any]) -> None:
         nonlocal writer
         holder["meta"] = meta
-        writer = TraceWriter(output, meta, list(meta["receivers"]))
+        writer = TraceWriter(output, meta, list(meta["receivers"]), chunk_size=chunk_size)
 
     n = 0
     start64 = config.scenario.start_time64

@@ -105,12 +105,19 @@ class RxFrame:
 class TraceWriter:
     """Write a trace, streaming (use as a context manager)."""
 
-    def __init__(self, output: str | os.PathLike[str] | IO[bytes], metadata: dict[str, Any], receivers: list[int]) -> None:
+    def __init__(
+        self,
+        output: str | os.PathLike[str] | IO[bytes],
+        metadata: dict[str, Any],
+        receivers: list[int],
+        *,
+        chunk_size: int = 1 << 20,
+    ) -> None:
         from mcap.writer import CompressionType, Writer
 
         self._own = not hasattr(output, "write")
         self._fh: IO[bytes] = open(output, "wb") if self._own else output  # type: ignore[arg-type]
-        self._w = Writer(self._fh, compression=CompressionType.ZSTD, chunk_size=1 << 20)
+        self._w = Writer(self._fh, compression=CompressionType.ZSTD, chunk_size=chunk_size)
         self._w.start(profile=PROFILE, library="v2vproto")
         self.metadata = metadata
         self._leaps = int(metadata["timeBase"]["leapSeconds"])
