@@ -131,6 +131,10 @@ def import_capture(
         if writer is None:
             raise TraceError(f"{p}: the capture holds no frame", rule="TRC-072")
         writer.close()
+    except CaptureError as exc:
+        if writer is not None:
+            writer.__exit__(RuntimeError, None, None)
+        raise TraceError(str(exc.args[0] if exc.args else exc), rule="TRC-072") from None
     except BaseException:
         if writer is not None:
             writer.__exit__(RuntimeError, None, None)
