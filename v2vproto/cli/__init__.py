@@ -33,6 +33,7 @@ COMMANDS = [
     "conformance",
     "iut",
     "spec",
+    "bench",
 ]
 
 DESCRIPTION = """\

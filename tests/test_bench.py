@@ -1,0 +1,73 @@
+"""``v2v bench`` runs and its JSON has the documented shape.
+
+No speeds are asserted here (no timed unit tests): only that every path is
+measured, that the valid paths are accepted with one verify per frame and
+that the early-reject paths reject without a verify [RCV-006].
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from v2vproto.bench import EARLY_REJECT_PATHS, SCHEMA, VALID_PATHS, _scaling_point, run_bench
+from v2vproto.cli import main
+
+
+@pytest.fixture(scope="module")
+def doc():
+    return run_bench(quick=True, multicore=False).to_dict()
+
+
+def test_the_json_has_the_documented_shape(doc):
+    assert doc["schema"] == SCHEMA
+    assert doc["verifyLimitPerSecond"] > 0
+    names = {r["name"] for r in doc["rows"]}
+    assert {"crypto.verify", *VALID_PATHS, *EARLY_REJECT_PATHS} <= names
+    assert {"codec.decode.beacon.fast", "codec.decode.beacon.asn1tools", "codec.encode.beacon.fast"} <= names
+    for r in doc["rows"]:
+        assert set(r) >= {"name", "group", "perSecond", "usPerOp", "ops", "ratioToVerify", "target", "meetsTarget"}
+        assert r["perSecond"] > 0 and r["ops"] > 0
+        assert r["ratioToVerify"] == pytest.approx(r["perSecond"] / doc["verifyLimitPerSecond"], rel=1e-3)
+    json.dumps(doc)
+
+
+def test_valid_paths_are_accepted_with_one_verify_each(doc):
+    rows = {r["name"]: r for r in doc["rows"]}
+    for name in VALID_PATHS:
+        assert rows[name]["verifiesPerFrame"] == 1.0
+        assert set(rows[name]["verdicts"]) == {"ACCEPT:OK"}, rows[name]["verdicts"]
+
+
+def test_early_rejects_reject_without_a_verify(doc):
+    rows = {r["name"]: r for r in doc["rows"]}
+    expected = {
+        "rx.reject.replayed": {"REJECT:REPLAYED_SPDU"},
+        "rx.reject.stale": {"REJECT:GENERATION_TIME_TOO_FAR_IN_PAST"},
+        "rx.reject.future": {"REJECT:GENERATION_TIME_TOO_FAR_IN_FUTURE"},
+        "rx.reject.unknown-signer": {"REJECT:CERTIFICATE_NOT_FOUND"},
+    }
+    for name in EARLY_REJECT_PATHS:
+        assert rows[name]["verifiesPerFrame"] == 0.0
+        assert all(v.startswith("REJECT:") for v in rows[name]["verdicts"])
+        if name in expected:
+            assert set(rows[name]["verdicts"]) == expected[name]
+
+
+def test_a_scaling_point_reports_time_and_memory():
+    p = _scaling_point(5, 300, pool=100)
+    assert p["frames"] == 300 and p["neighbors"] == 5
+    assert p["usPerFrame"] > 0 and p["peakRssMiB"] > 0
+    assert p["verdicts"] == {"ACCEPT": 300}
+    assert p["stationMemory"]["neighbors"] == 5
+
+
+def test_the_cli_writes_json_and_refuses_to_overwrite(tmp_path, capsys):
+    path = tmp_path / "bench.json"
+    assert main(["bench", "--quick", "--no-multicore", "--json", str(path)]) == 0
+    doc = json.loads(path.read_text())
+    assert doc["schema"] == SCHEMA
+    assert "verify limit" in capsys.readouterr().out
+    assert main(["bench", "--quick", "--no-multicore", "--json", str(path)]) != 0
+    assert main(["bench", "--scaling-frames", "x"]) != 0
