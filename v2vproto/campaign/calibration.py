@@ -16,7 +16,12 @@ from typing import Any
 __all__ = ["CALIBRATED", "PROFILES", "link_model"]
 
 # BEGIN CALIBRATED (written by tools/calibrate_link.py --write; do not edit by hand)
-CALIBRATED: dict[str, float] = {}
+CALIBRATED: dict[str, float] = {
+    'congestion_half_density': 174.39,
+    'congestion_exponent': 1.79,
+    'queue_max_ms': 65.26,
+    'queue_scale_density': 354.84,
+}
 # END CALIBRATED
 
 PROFILES = ("calibrated", "default")
