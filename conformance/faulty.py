@@ -242,7 +242,7 @@ def _faults() -> dict[str, Fault]:
             _station_iut(NoReplayCheckStation, "no-replay-check"),
             # RPL-001-c, -d: the replayed PROPOSE / COMMIT is still rejected, by the
             # lifecycle (NON-STRICT); RPL-002-b likewise by the signature
-            ("RPL-001-a", "RPL-001-b", "RPL-001-e", "RPL-004-a"),
+            ("RPL-001-a", "RPL-001-b", "RPL-001-e", "RPL-004-a", "TRC-042-c", "TRC-042-d", "TRC-042-g", "TRC-042-h"),
         ),
         Fault(
             "clock-tolerance-5s",
@@ -287,14 +287,16 @@ def _faults() -> dict[str, Fault]:
             _NoSignatureIut,
             # TRU-005-e is rejected by the lifecycle (NON-STRICT); RPL-002-a's forged
             # preamble is accepted (INCONCLUSIVE)
-            ("TRU-005-a", "TRU-005-b", "TRU-005-c", "TRU-005-d", "DEG-007-a"),
+            ("TRU-005-a", "TRU-005-b", "TRU-005-c", "TRU-005-d", "DEG-007-a")
+            # the scenario traces' forged spoofs, tampered and refreshed replays
+            + ("TRC-042-a", "TRC-042-b", "TRC-042-c", "TRC-042-d", "TRC-042-g", "TRC-042-h"),
         ),
         Fault(
             "ssp-ignored",
             "reads every SSP as granting every coordination function",
             ("TRU-007", "PKI-011"),
             _station_iut(SspIgnoredStation, "ssp-ignored"),
-            ("TRU-007-a", "TRU-007-c", "TRU-007-d"),
+            ("TRU-007-a", "TRU-007-c", "TRU-007-d", "TRC-042-a", "TRC-042-b", "TRC-042-h"),
         ),
         Fault(
             "sequence-wrap-bug",

@@ -68,6 +68,9 @@ class Case:
     requires: tuple[str, ...] = ()
     #: station parameters that differ from the suite's defaults
     parameters: dict[str, Any] = field(default_factory=dict)
+    #: a whole ``configure`` environment of its own (trust anchors,
+    #: certificates, identity), for traces with their own PKI; None: the suite's
+    environment: dict[str, Any] | None = None
 
     def with_steps(self, steps: tuple[Step, ...]) -> Case:
         return replace(self, steps=steps)

@@ -29,7 +29,10 @@ def configure_for(case: Case) -> dict[str, Any]:
     from ..iut import config_parameters
 
     params = {**config_parameters(), **case.parameters}
-    return environment().configure(params)
+    fields = environment().configure(params)
+    if case.environment is not None:
+        fields.update(case.environment)
+    return fields
 
 
 def configure_for_receiver() -> dict[str, Any]:

@@ -566,6 +566,74 @@ def transmit_family(env: Environment) -> Iterator[Case]:
     )
 
 
+# -- scenario traces (v2vproto.traces) ------------------------------------------------------
+
+
+#: (fault family, density per km², aircraft) of each scenario case, in ID order
+SCENARIOS = (
+    ("spoof", 20.0, 6),
+    ("spoof", 80.0, 10),
+    ("replay", 20.0, 6),
+    ("replay", 80.0, 10),
+    ("reorder", 20.0, 6),
+    ("reorder", 80.0, 10),
+    ("mixed", 20.0, 6),
+    ("mixed", 80.0, 10),
+)
+_SCENARIO_RULES = {
+    "spoof": ("TRU-001", "TRU-005", "TRU-006", "TRU-007"),
+    "replay": ("RPL-001", "RLV-002"),
+    "reorder": ("SEQ-003", "SEQ-002"),
+    "mixed": ("GEN-003", "RPL-001", "TRU-005", "RLV-001"),
+}
+
+
+def scenario_traces() -> list[tuple[str, str, float, int, list[tuple[int, bytes, Any]], dict[str, Any]]]:
+    """(case ID, fault family, density, aircraft, [(rx time, frame, label)],
+    configure environment) of every scenario case: the frames one receiver
+    (the scenario's ego aircraft, played by the IUT) gets."""
+    from v2vproto.traces import FaultConfig, ScenarioConfig, TraceConfig, build_trace_pki, iter_received
+    from v2vproto.traces.scenario import Scenario
+
+    from .env import _pem
+
+    out = []
+    for i, (fault, density, n) in enumerate(SCENARIOS):
+        cfg = TraceConfig(
+            scenario=ScenarioConfig(n_aircraft=n, density=density, duration_s=1.5, seed=100 + i),
+            faults=FaultConfig(rates={fault: 0.2}),
+            pki_seed=f"v2vproto-conformance-scenario-{i}",
+        )
+        frames = [(rid, rx64, frame, label) for rid, rx64, _tx, frame, label in iter_received(cfg)]
+        receiver = frames[0][0]
+        pki, _rogue = build_trace_pki(cfg, Scenario(cfg.scenario).operators)
+        me = pki.aircraft[receiver]
+        env = {
+            "trustAnchors": [b64encode(pki.root.certificate.coer)],
+            # every aircraft's ticket is known in advance, as after a while on the air
+            "certificates": [b64encode(pki.aa.certificate.coer)] + [b64encode(c.certificate.coer) for sid, c in sorted(pki.aircraft.items()) if sid != receiver],
+            "identity": {"stationId": receiver, "certificate": b64encode(me.certificate.coer), "privateKey": _pem(me)},
+            "time": frames[0][1],
+        }
+        cid = f"TRC-042-{chr(ord('a') + i)}"
+        out.append((cid, fault, density, n, [(rx64, frame, label) for rid, rx64, frame, label in frames if rid == receiver], env))
+    return out
+
+
+def scenario_family(env: Environment) -> Iterator[Case]:
+    for cid, fault, density, n, frames, environment in scenario_traces():
+        steps = tuple(rx(frame, t_, f"{label.kind}{'/' + label.variant if label.variant else ''} {label.message} of {label.sender}") for t_, frame, label in frames)
+        yield Case(
+            cid,
+            "scenario",
+            ("TRC-042", "GEN-002", *_SCENARIO_RULES[fault]),
+            f"scenario trace: {fault} faults at {density:g} aircraft/km² ({n} aircraft, 1.5 s, {len(frames)} frames at one receiver)",
+            steps,
+            RX_ALL,
+            environment=environment,
+        )
+
+
 #: family name -> builder, in catalog order.
 FAMILIES: dict[str, _Builder] = {
     "codec": codec_family,
@@ -576,4 +644,5 @@ FAMILIES: dict[str, _Builder] = {
     "degrade": degrade_family,
     "belief": belief_family,
     "transmit": transmit_family,
+    "scenario": scenario_family,
 }

@@ -1,0 +1,187 @@
+#!/usr/bin/env python3
+"""A worked example of a vendor adapter for the v2vproto conformance suite.
+
+It speaks the IUT adapter protocol (spec/iut-protocol.md, version 1.0) on
+standard input and output, one JSON object per line, and translates each
+request into calls on "the vendor's implementation".  Here that
+implementation is v2vproto's own reference station, standing in for a
+vendor's stack: replace the five marked calls (configure, receive, timers,
+queries, transmit) with calls into your own code.
+
+Run the suite against it:
+
+    v2v conformance run --iut "python conformance/examples/adapter_example.py"
+
+Rules an adapter must keep (the spec has the details):
+
+* one response line per request, in order, with the request's ``id``;
+  nothing else on standard output (log to standard error) [IUT-001];
+* the clock is the request's ``time`` (Time64 µs); never read your own [IUT-005];
+* binary values are base64 [IUT-004];
+* answer a feature you do not have with error code ``UNSUPPORTED`` and leave
+  it out of ``capabilities``: those cases are reported UNSUPPORTED, not
+  FAIL [IUT-011];
+* exit on end of input or after answering ``shutdown`` [IUT-002], [IUT-019].
+"""
+
+from __future__ import annotations
+
+import base64
+import dataclasses
+import json
+import sys
+from typing import Any
+
+PROTOCOL_VERSION = "1.0"
+CAPABILITIES = [
+    "rx.beacon",
+    "rx.coordination",
+    "degrade",
+    "timers",
+    "query.neighbors",
+    "query.transactions",
+    "tx.beacon",
+    "tx.coordination",
+]
+TX_STATES = {"PROPOSED": "proposed", "COMMITTED": "committed", "ABORTED": "aborted", "CLEARED": "cleared", "EXPIRED": "expired"}
+
+
+class Refused(Exception):
+    def __init__(self, code: str, message: str) -> None:
+        super().__init__(message)
+        self.code = code
+
+
+class Adapter:
+    """Request -> response, for one implementation instance."""
+
+    def __init__(self) -> None:
+        self.station: Any = None
+
+    # ---- the vendor's implementation: configure ---------------------------
+    def configure(self, req: dict[str, Any]) -> None:
+        from cryptography.hazmat.primitives import serialization
+
+        from v2vproto.security import Certificate, Credential, TrustStore
+        from v2vproto.station import ReferenceStation, StationConfig
+
+        trust = TrustStore()
+        for a in req["trustAnchors"]:
+            trust.add_anchor(Certificate.from_bytes(base64.b64decode(a)))
+        for c in req["certificates"]:
+            trust.add_certificate(Certificate.from_bytes(base64.b64decode(c)))
+        ident = req["identity"]
+        cert = Certificate.from_bytes(base64.b64decode(ident["certificate"]))
+        key = serialization.load_pem_private_key(ident["privateKey"].encode("ascii"), password=None)
+        known = {f.name for f in dataclasses.fields(StationConfig) if f.init}
+        params = {k: v for k, v in req["parameters"].items() if k in known}
+        self.station = ReferenceStation(StationConfig(**params), trust, Credential(cert, key))  # type: ignore[arg-type]
+
+    def need(self) -> Any:
+        if self.station is None:
+            raise Refused("NOT_CONFIGURED", "configure first")
+        return self.station
+
+    # ---- the protocol --------------------------------------------------------
+    def handle(self, req: dict[str, Any]) -> dict[str, Any]:
+        op = req.get("op")
+        if op == "hello":
+            return {"version": PROTOCOL_VERSION, "implementation": {"name": "example vendor adapter", "version": "1.0"}, "capabilities": CAPABILITIES}
+        if op == "configure":
+            self.configure(req)
+            return {}
+        if op == "reset":
+            self.station = None
+            return {}
+        if op == "shutdown":
+            return {}
+        if op == "rx":
+            # ---- the vendor's implementation: receive one frame
+            v = self.need().receive(base64.b64decode(req["frame"]), req["time"])
+            return {
+                "verdict": v.outcome.value,
+                "reason": v.reason.name,
+                "rule": v.rule,
+                "authority": v.authority if v.outcome.value == "DEGRADE" else None,
+                "events": [{"type": type(e).__name__} for e in v.events],
+            }
+        if op == "tick":
+            # ---- the vendor's implementation: run the timers
+            expired = []
+            for e in self.need().handle_timer(req["time"]):
+                name = type(e).__name__
+                if name == "InteractionExpired":
+                    expired.append({"kind": "transaction", "initiator": e.key[0], "transactionId": e.key[1]})
+                elif name == "NeighborExpired":
+                    expired.append({"kind": "neighbor", "stationId": e.station_id})
+            return {"expired": expired}
+        if op == "query":
+            # ---- the vendor's implementation: read the belief
+            station, now = self.need(), req["time"]
+            if req["what"] == "neighbors":
+                return {"neighbors": [{"stationId": sid, "sequence": n.sequence, "authority": n.authority_at(now)} for sid, n in station.neighbors().items()]}
+            return {
+                "transactions": [
+                    {"initiator": k[0], "transactionId": k[1], "state": TX_STATES[t.state.name]} for k, t in station.transactions().items()
+                ]
+            }
+        if op == "trigger":
+            return self.trigger(req)
+        raise Refused("BAD_REQUEST", f"unknown operation {op!r}")
+
+    # ---- the vendor's implementation: transmit -------------------------------
+    def trigger(self, req: dict[str, Any]) -> dict[str, Any]:
+        from v2vproto import codec
+        from v2vproto.station import LocalProtocolError
+
+        station, now, action = self.need(), req["time"], req["action"]
+        extra: dict[str, Any] = {}
+        try:
+            if action == "beacon":
+                frame = station.build_beacon(codec.from_json("TacticalBeacon", json.dumps(req["state"])), now)
+            elif action == "propose":
+                params = codec.from_json("FunctionParameters", json.dumps(req["parameters"]))
+                res = req.get("resource")
+                key, frame = station.propose(
+                    req["function"], req["participants"], params, req["durationMs"], now, resource=None if res is None else (res["kind"], res["id"])
+                )
+                extra["transaction"] = {"initiator": key[0], "transactionId": key[1]}
+            else:
+                key = (req["initiator"], req["transactionId"])
+                if action == "commit":
+                    frame = station.commit(key, now)
+                elif action == "abort":
+                    frame = station.abort(key, req.get("reason", "conflictDetected"), now)
+                else:
+                    frame = station.clear(key, req.get("outcome", "completed"), now)
+        except LocalProtocolError as exc:
+            raise Refused("BAD_REQUEST", f"{exc.reason.name}: {exc.detail}") from None
+        return {"frames": [base64.b64encode(frame).decode("ascii")], **extra}
+
+
+def main() -> int:
+    adapter = Adapter()
+    for line in sys.stdin:
+        try:
+            req = json.loads(line)
+            rid = req.get("id")
+        except ValueError as exc:
+            req, rid = {}, None
+            resp: dict[str, Any] = {"id": None, "ok": False, "error": {"code": "BAD_REQUEST", "message": f"not JSON: {exc}"}}
+        else:
+            try:
+                resp = {"id": rid, "ok": True, **adapter.handle(req)}
+            except Refused as exc:
+                resp = {"id": rid, "ok": False, "error": {"code": exc.code, "message": str(exc)}}
+            except Exception as exc:  # report, do not die
+                print(f"adapter: {type(exc).__name__}: {exc}", file=sys.stderr)
+                resp = {"id": rid, "ok": False, "error": {"code": "INTERNAL", "message": f"{type(exc).__name__}: {exc}"}}
+        sys.stdout.write(json.dumps(resp) + "\n")
+        sys.stdout.flush()
+        if req.get("op") == "shutdown":
+            break
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
