@@ -263,3 +263,25 @@ def test_certificate_cache_is_bounded():
     assert len(s) == 2
     assert s.lookup(pki().aircraft[1001].hashed_id8) is None
     assert s.lookup(pki().aircraft[1003].hashed_id8) is pki().aircraft[1003].certificate
+
+
+@pytest.mark.rule("PKI-020")
+def test_only_validated_chains_enter_the_cache():
+    s = store()
+    before = len(s)
+    other_root_key = key("junk-root")
+    junk_root = issue_certificate(
+        subject_key=other_root_key.public_key(), issuer=None, self_key=other_root_key, start=T0, duration=("years", 10), name="junk",
+        cert_issue_permissions=[group_permissions({DEFAULT_PSID: None}, min_chain_length=1)],
+    )
+    junk = ticket(Credential(junk_root, other_root_key), label="junk-ticket").certificate
+    # A certificate carried by a frame is decoded but not cached ...
+    decoded = s.certificate_from_bytes(junk.coer)
+    assert decoded.hashed_id8 == junk.hashed_id8 and s.lookup(junk.hashed_id8) is None
+    # ... and a chain that fails, even with its root offered alongside, leaves no trace.
+    check(s.validate_chain(decoded, AT, (junk_root,)), Reason.CHAIN_ENDED_AT_UNTRUSTED_ROOT, "PKI-021")
+    assert len(s) == before and s.lookup(junk.hashed_id8) is None
+    # A real ticket whose chain validates is remembered for digest-signed frames.
+    real = s.certificate_from_bytes(pki().aircraft[1002].certificate.coer)
+    assert s.validate_chain(real, AT).ok
+    assert s.lookup(real.hashed_id8) is not None and len(s) == before + 1

@@ -94,13 +94,16 @@ class TrustStore:
         return cert
 
     def certificate_from_bytes(self, coer: bytes) -> Certificate:
-        """Decode a certificate once: a cached one with the same HashedId8 is reused."""
+        """The certificate with these octets: the cached one when known, else a
+        fresh decode that is *not* cached.  Only :meth:`validate_chain` caches,
+        once a chain validates, so a flood of junk certificates cannot evict
+        real ones from the bounded cache [PKI-020]."""
         from .crypto import hashed_id8
 
         cached = self.lookup(hashed_id8(coer))
         if cached is not None and cached.coer == coer:
             return cached
-        return self.add_certificate(Certificate.from_bytes(coer))
+        return Certificate.from_bytes(coer)
 
     def lookup(self, hashed_id8: bytes) -> Certificate | None:
         """The anchor or cached certificate with this HashedId8."""
@@ -121,17 +124,22 @@ class TrustStore:
 
     # -- chains ----------------------------------------------------------------
 
-    def validate_chain(self, cert: Certificate, at_time: int) -> ChainResult:
+    def validate_chain(self, cert: Certificate, at_time: int, candidates: tuple[Certificate, ...] = ()) -> ChainResult:
         """Validate ``cert``'s chain at ``at_time`` (Time32 seconds, or Time64
-        microseconds -- values above 2**32 are taken as Time64)."""
+        microseconds -- values above 2**32 are taken as Time64).
+
+        ``candidates`` are issuer certificates that arrived with the frame; they
+        may complete the chain.  A chain that validates is cached whole, so
+        the next frame from the same signer costs a dict lookup."""
         t32 = time64_to_time32(at_time) if at_time >= 1 << 32 else int(at_time)
         result = self._results.get(cert.hashed_id8)
         if result is None or result.chain[:1] != (cert,):
-            result = self._structural(cert)
-            if result.ok or result.reason not in (
-                Reason.CERTIFICATE_NOT_FOUND,
-                Reason.CHAIN_ENDED_AT_UNTRUSTED_ROOT,
-            ):
+            result = self._structural(cert, {c.hashed_id8: c for c in candidates})
+            if result.ok:
+                # Only a validated chain is remembered, so both the certificate
+                # cache and the result cache stay bounded under a flood of junk.
+                for member in result.chain:
+                    self.add_certificate(member)
                 self._results[cert.hashed_id8] = result
         if not result.ok:
             return result
@@ -143,7 +151,7 @@ class TrustStore:
             return ChainResult(False, Reason.CERTIFICATE_EXPIRED, "PKI-024", result.chain, "after validity end")
         return result
 
-    def _structural(self, cert: Certificate) -> ChainResult:
+    def _structural(self, cert: Certificate, candidates: dict[bytes, Certificate]) -> ChainResult:
         chain = [cert]
         current = cert
         while current.hashed_id8 not in self._anchors:
@@ -160,7 +168,7 @@ class TrustStore:
                     f"no anchor within {self.max_chain_length} certificates",
                 )
             assert current.issuer_digest is not None
-            issuer = self.lookup(current.issuer_digest)
+            issuer = self.lookup(current.issuer_digest) or candidates.get(current.issuer_digest)
             if issuer is None:
                 return ChainResult(
                     False,
@@ -220,8 +228,7 @@ class TrustStore:
             return Verdict(False, Reason.CERTIFICATE_NOT_FOUND, "SEC-023", "self-signed frames are not accepted", parsed)
         if parsed.signer_kind == "certificate":
             try:
-                for extra in reversed(parsed.extra_certificates):
-                    self.certificate_from_bytes(extra)
+                extras = tuple(self.certificate_from_bytes(extra) for extra in parsed.extra_certificates)
                 cert: Certificate | None = self.certificate_from_bytes(parsed.signer_certificate or b"")
             except SecurityError as exc:
                 return Verdict(False, exc.reason, exc.rule, exc.detail, parsed)
@@ -237,7 +244,7 @@ class TrustStore:
                     parsed,
                 )
         assert cert is not None
-        chain = self.validate_chain(cert, parsed.generation_time)
+        chain = self.validate_chain(cert, parsed.generation_time, extras if parsed.signer_kind == "certificate" else ())
         if not chain.ok:
             return Verdict(False, chain.reason, chain.rule, chain.detail, parsed, cert)
         if parsed.psid not in cert.psid_ssps:

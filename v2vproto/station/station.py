@@ -405,19 +405,19 @@ class ReferenceStation:
             raise _Reject(Reason.CERTIFICATE_NOT_FOUND, "TRU-001", "a self-signed frame names no certificate")
         if sf.signer_kind == "certificate":
             try:
-                for extra in reversed(sf.extra_certificates):
-                    store.certificate_from_bytes(extra)
+                extras = tuple(store.certificate_from_bytes(extra) for extra in sf.extra_certificates)
                 cert = store.certificate_from_bytes(sf.signer_certificate or b"")
             except SecurityError as exc:
                 raise _Reject(exc.reason, "TRU-001", f"{exc.detail} [{exc.rule}]") from None
         else:
+            extras = ()
             assert sf.signer_digest is not None
             found = store.lookup(sf.signer_digest)
             if found is None:
                 raise _Reject(Reason.CERTIFICATE_NOT_FOUND, "TRU-001", f"no certificate {sf.signer_digest.hex()}")
             cert = found
         assert sf.generation_time is not None
-        chain = store.validate_chain(cert, time64_to_time32(sf.generation_time))
+        chain = store.validate_chain(cert, time64_to_time32(sf.generation_time), extras)
         if not chain.ok:
             rule = "TRU-003" if chain.reason in (Reason.CERTIFICATE_NOT_YET_VALID, Reason.CERTIFICATE_EXPIRED) else "TRU-002"
             raise _Reject(chain.reason, rule, f"{chain.detail} [{chain.rule}]")
