@@ -75,7 +75,7 @@ def make_plots(rows: Sequence[Mapping[str, Any]], out_dir: str | Path, *, force:
     for col, label, name in DENSITY_PLOTS:
         if name not in names:
             continue
-        fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=110)
+        fig, ax = plt.subplots(figsize=(7.2, 4.2), dpi=110)
         for imp in levels(ok, "impairment"):
             by_density: dict[float, list[Any]] = defaultdict(list)
             for r in ok:
@@ -98,7 +98,7 @@ def make_plots(rows: Sequence[Mapping[str, Any]], out_dir: str | Path, *, force:
         if col in ("prr", "deadline_miss_rate"):
             ax.set_ylim(-0.02, 1.02)
         ax.grid(True, alpha=0.3)
-        ax.legend(title="impairment")
+        ax.legend(title="impairment", loc="upper left", bbox_to_anchor=(1.01, 1.0))
         written.append(_save(fig, out / name, plt))
 
     if FAULT_FILE in names:
