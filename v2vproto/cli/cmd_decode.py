@@ -1,64 +1,136 @@
-"""``v2v decode``: bytes in, the decoded message out."""
+"""``v2v decode``: what the radio logged, frame by frame and in aggregate.
+
+A thin layer over :mod:`v2vproto.decoding` (sources -> records -> summary,
+annotation); this module parses options, renders and sets the exit status.
+"""
 
 from __future__ import annotations
 
 import argparse
-import re
-from collections.abc import Iterator
+import contextlib
+import time
 from dataclasses import dataclass
+from collections.abc import Callable, Iterator
+from datetime import datetime, timezone
+from pathlib import Path
 from typing import Any
 
 from rich.markup import escape
 
-from ._common import CliError, ExitCode, emit_json, err, out, read_input
+from ._common import CliError, ExitCode, emit_json, err, out
 
-HELP = "decode frames (hex or binary) and show the decoded messages"
+HELP = "decode captures, traces or frames: a table, the decoded tree, JSON, a summary"
 
 DESCRIPTION = """\
-Decode application messages from their UPER bytes.
+Decode what the radio logged: pcap and pcapng captures (WSMP over Ethernet
+ethertype 0x88DC, 802.11 with or without radiotap through LLC/SNAP, or the
+UDP encapsulation), MCAP traces (v2v trace generate), hex lines (one frame
+per line) or raw bytes (one frame), from a file or - for standard input.
 
-The input is detected from its content: text made only of hex digits (an
-optional 0x prefix, spaces and colons allowed) is read as hex, one frame per
-non-empty line; anything else is one binary frame.  --hex or --binary force
-the choice.  A V2vPdu is checked strictly: trailing bytes [ENC-003] and an
-unknown protocol version [ENC-005] are errors.
+The format is detected from the content (pcap a1b2c3d4/d4c3b2a1 and their
+nanosecond variants, pcapng 0a0d0d0a, MCAP 89 4d 43 41 50; text of hex
+digits; else raw) or forced with --format.  A frame starting 0x03 is an IEEE
+1609.2 envelope (header, signer, signature, then the payload); otherwise a
+bare V2vPdu, checked strictly (trailing bytes [ENC-003], unknown protocol
+version [ENC-005]).
 
-A frame that fails is shown with its error (field path, reason, rule) and
-decoding goes on with the next; the exit status is 1 when any frame failed.
+Without --trust, frames are decoded and marked UNVERIFIED.  With --trust the
+reference station runs over every frame at its receive time (one station per
+receiver), so the verdict and reason are the protocol's own; hex and raw
+frames have no receive time and are judged at --now (default: the clock).
+
+A frame that fails never stops the run: it is shown with its error and
+decoding goes on.  A capture cut short decodes up to the cut and says so.
+The exit status is 0 when every shown frame decoded and none was rejected,
+1 when any failed (or the input was cut or corrupt), 2 for bad usage.
 """
 
 EPILOG = """\
 examples:
-  v2v encode --example beacon | v2v decode -    decode from standard input
-  v2v decode frame.hex                          one frame per line of hex
-  v2v decode frame.uper --binary                a raw binary frame
-  v2v decode frames.hex --json                  one JSON object per frame
+  v2v decode drive.pcapng                        the table: one row per frame
+  v2v decode drive.pcapng --trust ./pki          verdicts from the reference station
+  v2v decode t.pcapng --trust embedded --summary a 'v2v trace export' file, its own PKI
+  v2v decode t.mcap --trust t.mcap --json        one JSON object per frame
+  v2v decode drive.pcap --sender 1001 --verdict reject --verbose
+  v2v decode drive.pcapng --since +10 --until +20 seconds 10..20 of the capture
+  v2v decode drive.pcapng --trust ./pki --annotate drive-v2v.pcapng
+  v2v encode --example beacon | v2v decode - --verbose
 
-JSON output (--json), one object per line:
-  {"frame": 0, "length": 124, "ok": true, "type": "V2vPdu",
-   "message": "beacon", "value": {...X.697 JER of the V2vPdu...}}
-  {"frame": 1, "length": 3, "ok": false,
-   "error": {"path": "...", "reason": "...", "rule": "ENC-002"}}
+--trust takes a 'v2v pki init' directory, a directory of trust anchors and
+certificates (*.oer; the self-signed ones are the anchors), an MCAP trace
+(its PKI is rebuilt from the trace's seed and checked against its root), or
+'embedded': the trace metadata the input itself carries (an MCAP trace, or
+the first comment of a 'v2v trace export' pcapng) -- test traces only.
+
+JSON output (--json): one object per frame, keys always present (null when
+unknown), spec/decoding.md [DEC-014]:
+  frame         0-based record number (Wireshark's frame number - 1)
+  ok            the frame decoded (envelope and payload)
+  rxTime        receive time, ISO 8601 UTC; rxTimeNs the same in Unix ns
+  txTimeNs      transmit time where the input records it (MCAP, export labels)
+  receiver      receiving station, where the input records it
+  link          {encapsulation, src, dst, psid, radio?} of a capture record
+  length        octets of the frame (1609.2 Data or V2vPdu)
+  type          "Ieee1609Dot2Data" or "V2vPdu" (or the --type decoded)
+  message       "beacon" | "coordination"
+  station       the station ID the payload claims (or the station resolved)
+  signer        {kind: digest|certificate|self, digest: HashedId8 hex}
+  psid          the envelope's PSID
+  lifecycle, function, transaction   coordination only: [initiator, id]
+  sequence      sequenceNumber
+  generationTime, generationTime64   ISO 8601 and Time64 (µs, TAI since 2004)
+  ageMs         receive time - generation time, ms
+  latencyMs     receive time - transmit time, ms
+  verified      true when the station judged the frame
+  verdict       {outcome, reason, rule, detail, authority, degradeCauses} or null
+  error         {stage: input|link|envelope|payload, path, reason, rule} or null
+  label         the ground-truth label a trace or its export carries, or null
+  envelope      the envelope's header, signer and signature (signed frames)
+  value         the decoded tree (X.697 JER)
+
+--summary --json prints one object: frames, failed, verified, messages,
+verdicts {ACCEPT, DEGRADE, REJECT, UNVERIFIED, ERROR}, reasons, first/last
+rxTime, link {prrSequence, meanSenderPrr, latencyFrames, latencyMeanMs,
+latencyP50Ms, latencyP95Ms, latencyP99Ms, deadlineMs, deadlineMisses,
+deadlineMissRate, informationAgeMs} (the figures of 'v2v trace replay'), and
+senders [{station, frames, verdicts, reasons, firstRxTime, lastRxTime,
+prrSequence, latencyFrames, latencyP95Ms, deadlineMisses, informationAgeMs}],
+plus input {name, format, records, skipped, complete, problem}.
 """
 
-_HEX_TEXT = re.compile(rb"^[\s0-9a-fA-Fx:]*$")
+_STATUSES = ("accept", "degrade", "reject", "unverified", "error")
+_TABLE_BATCH = 200
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "decode",
-        help=HELP,
-        description=DESCRIPTION,
-        epilog=EPILOG,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    p.add_argument("input", help="file with hex lines or binary bytes, or - for standard input")
-    fmt = p.add_mutually_exclusive_group()
-    fmt.add_argument("--hex", dest="format", action="store_const", const="hex", help="read hex lines")
-    fmt.add_argument("--binary", dest="format", action="store_const", const="binary", help="read one binary frame")
-    p.add_argument("--type", default="V2vPdu", metavar="ASN1TYPE", help="ASN.1 type to decode (default: V2vPdu)")
-    p.add_argument("--json", action="store_true", help="one JSON object per frame on standard output")
+    p = sub.add_parser("decode", help=HELP, description=DESCRIPTION, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("input", help="capture, trace, hex lines or raw bytes; - for standard input")
+    g = p.add_argument_group("input")
+    g.add_argument("--format", choices=("pcap", "pcapng", "mcap", "hex", "raw"), help="force the input format (default: detected)")
+    g.add_argument("--hex", dest="format", action="store_const", const="hex", help="same as --format hex")
+    g.add_argument("--binary", dest="format", action="store_const", const="raw", help="same as --format raw")
+    g.add_argument("--type", default="V2vPdu", metavar="ASN1TYPE", help="ASN.1 type of hex/raw frames (default: V2vPdu)")
+    o = p.add_argument_group("output")
+    o.add_argument("--json", action="store_true", help="one JSON object per frame on standard output (keys below)")
+    o.add_argument("-v", "--verbose", action="store_true", help="the full decoded tree of every frame")
+    o.add_argument("--summary", action="store_true", help="per sender and overall figures instead of the frames")
+    o.add_argument("--annotate", metavar="OUT.pcapng", help="write the capture with a comment per packet (summary and verdict)")
+    o.add_argument("--force", action="store_true", help="let --annotate overwrite an existing OUT")
+    v = p.add_argument_group("verification")
+    v.add_argument("--trust", metavar="DIR|TRACE|embedded", help="run the reference station with this trust (see below)")
+    v.add_argument("--now", metavar="TIME", help="receive time of hex/raw frames: ISO 8601 UTC (default: the clock)")
+    v.add_argument("--deadline-ms", type=int, default=250, help="deadline for the deadline misses (default 250)")
+    f = p.add_argument_group("filters (frames shown, summarised and counted for the exit status)")
+    f.add_argument("--sender", metavar="IDS", help="station IDs, comma-separated")
+    f.add_argument("--message", metavar="TYPES", help="beacon, coordination")
+    f.add_argument("--function", metavar="NAMES", help="coordination functions, e.g. yieldPass,priority")
+    f.add_argument("--verdict", metavar="LIST", help="accept, degrade, reject, unverified, error")
+    f.add_argument("--since", metavar="TIME", help="receive time from: ISO 8601, Unix seconds, or +S after the first frame")
+    f.add_argument("--until", metavar="TIME", help="receive time up to (inclusive), same forms")
     p.set_defaults(func=run, format=None)
+
+
+# -- in-memory frames (what ``v2v verify`` reads; kept for it) ------------------------
 
 
 @dataclass
@@ -68,86 +140,524 @@ class Frame:
     error: str | None = None  # set when the frame could not even be read
 
 
-def _hex_frames(data: bytes) -> Iterator[Frame]:
+def iter_frames(data: bytes, fmt: str | None) -> Iterator[Frame]:
+    """Split bytes already in memory into frames: hex lines or one binary
+    frame (``fmt`` "hex", "binary"/"raw" or None to detect) [DEC-001]."""
+    from ..decoding.sources import detect_format
+
+    if fmt is None:
+        fmt = detect_format(data[: 1 << 16]) if data.strip() else "raw"
+    if fmt != "hex":
+        if not data:
+            raise CliError("input is empty")
+        yield Frame(0, data)
+        return
     index = 0
     for line in data.splitlines():
-        text = line.strip().replace(b":", b"").replace(b" ", b"").replace(b"\t", b"")
-        if not text:
+        stripped = line.strip()
+        if not stripped or stripped.startswith(b"#"):
             continue
+        text = stripped.replace(b":", b"").replace(b" ", b"").replace(b"\t", b"")
         if text[:2].lower() == b"0x":
             text = text[2:]
         try:
             yield Frame(index, bytes.fromhex(text.decode("ascii")))
-        except ValueError:
-            yield Frame(index, None, f"line is not an even number of hex digits: {line.strip()[:40]!r}")
+        except (ValueError, UnicodeDecodeError):
+            yield Frame(index, None, f"line is not an even number of hex digits: {stripped[:40]!r}")
         index += 1
 
 
-def iter_frames(data: bytes, fmt: str | None) -> Iterator[Frame]:
-    """Split the input into frames, detecting hex text versus binary."""
-    if fmt is None:
-        fmt = "hex" if data.strip() and _HEX_TEXT.match(data) else "binary"
-    if fmt == "hex":
-        yield from _hex_frames(data)
-    else:
-        if not data:
-            raise CliError("input is empty")
-        yield Frame(0, data)
+# -- options ------------------------------------------------------------------------
 
 
-def decode_frame(type_name: str, data: bytes) -> dict[str, Any]:
-    """Decode one frame into the JSON-ready record ``--json`` prints."""
-    from .. import codec
-
-    if type_name == "V2vPdu" and data[:1] == b"\x03":  # an Ieee1609Dot2Data, not a V2vPdu [SEC-002]
-        from .cmd_verify import decode_signed_record
-
-        return decode_signed_record(data)
-    record: dict[str, Any] = {"length": len(data)}
+def _ids(text: str | None, what: str) -> set[int] | None:
+    if text is None:
+        return None
     try:
-        if type_name == "V2vPdu":
-            message = codec.decode_pdu(data)
-            value = {"protocolVersion": codec.PROTOCOL_VERSION, "message": message}
-            record["message"] = message[0]
+        return {int(x, 0) for x in text.split(",") if x.strip()}
+    except ValueError:
+        raise CliError(f"{what}: not a list of station IDs: {text!r}") from None
+
+
+def _names(text: str | None, what: str, allowed: tuple[str, ...] | None = None) -> set[str] | None:
+    if text is None:
+        return None
+    names = {x.strip().lower() for x in text.split(",") if x.strip()}
+    if allowed is not None:
+        bad = sorted(names - set(allowed))
+        if bad:
+            raise CliError(f"{what}: unknown {', '.join(bad)} (one of {', '.join(allowed)})")
+    return names
+
+
+def _time_bound(text: str | None, what: str) -> tuple[str, int] | None:
+    """('abs', unix ns) or ('rel', ns after the first frame)."""
+    if text is None:
+        return None
+    t = text.strip()
+    try:
+        if t.startswith("+"):
+            return ("rel", int(float(t[1:]) * 1e9))
+        return ("abs", int(float(t) * 1e9))
+    except ValueError:
+        pass
+    try:
+        moment = datetime.fromisoformat(t.replace("Z", "+00:00"))
+    except ValueError:
+        raise CliError(f"{what}: not a time (ISO 8601, Unix seconds or +seconds): {text!r}") from None
+    if moment.tzinfo is None:
+        moment = moment.replace(tzinfo=timezone.utc)
+    return ("abs", int(moment.timestamp()) * 1_000_000_000 + moment.microsecond * 1000)
+
+
+class _Filter:
+    def __init__(self, args: argparse.Namespace) -> None:
+        self.senders = _ids(args.sender, "--sender")
+        self.messages = _names(args.message, "--message", ("beacon", "coordination"))
+        self.functions = _names(args.function, "--function")
+        self.verdicts = _names(args.verdict, "--verdict", _STATUSES)
+        self.since = _time_bound(args.since, "--since")
+        self.until = _time_bound(args.until, "--until")
+        self.active = any(x is not None for x in (self.senders, self.messages, self.functions, self.verdicts, self.since, self.until))
+        self.first_ns: int | None = None
+
+    def _bound(self, b: tuple[str, int]) -> int | None:
+        kind, v = b
+        if kind == "abs":
+            return v
+        return None if self.first_ns is None else self.first_ns + v
+
+    def __call__(self, d: Any) -> bool:
+        rx = d.source.rx_ns
+        if rx is not None and self.first_ns is None:
+            self.first_ns = rx
+        if not self.active:
+            return True
+        if self.senders is not None and d.station not in self.senders:
+            return False
+        if self.messages is not None and d.kind not in self.messages:
+            return False
+        if self.functions is not None and (d.function or "").lower() not in self.functions:
+            return False
+        if self.verdicts is not None and d.status.lower() not in self.verdicts:
+            return False
+        for bound, ok in ((self.since, lambda lo: rx >= lo), (self.until, lambda hi: rx <= hi)):
+            if bound is not None:
+                limit = self._bound(bound)
+                if rx is None or limit is None or not ok(limit):
+                    return False
+        return True
+
+
+def _load_trust(spec: str) -> Any:
+    """A TrustStore, or a callable building one from the input's metadata."""
+    from ..security import SecurityError, TrustStore
+    from ..security.certificates import Certificate
+
+    if spec == "embedded":
+
+        def from_metadata(meta: dict[str, Any] | None) -> Any:
+            if meta is None:
+                raise CliError("--trust embedded: the input carries no v2v trace metadata (an MCAP trace or a 'v2v trace export' pcapng)")
+            return _trace_store(meta, "the input")
+
+        return from_metadata
+    p = Path(spec)
+    if not p.exists():
+        raise CliError(f"--trust {spec}: no such file or directory")
+    if p.is_file():
+        from ..traces import TraceError, read_metadata
+
+        try:
+            meta = read_metadata(p)[0]
+        except TraceError as exc:
+            raise CliError(f"--trust {spec}: not a PKI directory or a v2vproto trace ({exc})") from None
+        return _trace_store(meta, spec)
+    try:
+        if (p / "pki.json").is_file():
+            return TrustStore.from_pki_dir(p)
+        store = TrustStore()
+        anchors = 0
+        certs = sorted(p.glob("*.oer"))
+        for f in certs:
+            cert = Certificate.from_bytes(f.read_bytes())
+            if cert.is_self_signed:
+                store.add_anchor(cert)
+                anchors += 1
+        for f in certs:
+            cert = Certificate.from_bytes(f.read_bytes())
+            if not cert.is_self_signed:
+                store.add_certificate(cert)
+    except SecurityError as exc:
+        raise CliError(f"--trust {spec}: {exc}") from None
+    except (OSError, ValueError, KeyError) as exc:
+        raise CliError(f"--trust {spec}: unreadable ({exc})") from None
+    if anchors == 0:
+        raise CliError(f"--trust {spec}: no pki.json and no self-signed certificate (*.oer) to anchor trust")
+    return store
+
+
+def _trace_store(meta: dict[str, Any], where: str) -> Any:
+    from ..security import SecurityError
+    from ..traces import TraceError
+    from ..traces.replay import trust_store_for
+
+    try:
+        return trust_store_for(meta)
+    except (TraceError, SecurityError, ValueError, TypeError, KeyError) as exc:
+        raise CliError(f"--trust: cannot rebuild the PKI of {where} ({exc})") from None
+
+
+# -- rendering ----------------------------------------------------------------------
+
+
+def _clock(ns: int | None) -> str:
+    if ns is None:
+        return "-"
+    sec, rem = divmod(ns, 1_000_000_000)
+    return datetime.fromtimestamp(sec, tz=timezone.utc).strftime("%H:%M:%S") + f".{rem // 1_000_000:03d}"
+
+
+_COLUMNS = (
+    ("#", 6, "right"),
+    ("rx time", 13, "left"),
+    ("sender", 7, "right"),
+    ("signer", 16, "left"),
+    ("message", 13, "left"),
+    ("lifecycle/fn", 22, "left"),
+    ("seq", 5, "right"),
+    ("generated", 13, "left"),
+    ("age ms", 8, "right"),
+    ("verdict", 10, "left"),
+    ("reason", 40, "left"),
+)
+_STYLE = {"ACCEPT": "green", "DEGRADE": "yellow", "REJECT": "red", "ERROR": "bold red", "UNVERIFIED": "dim"}
+
+
+#: columns a narrow terminal drops first
+_DROP_ORDER = ("signer", "generated", "lifecycle/fn", "age ms")
+
+
+def _console(width: int) -> Any:
+    """``out`` on a terminal; for a file or a pipe, a console ``width`` wide,
+    so no column is squeezed out (rich assumes 80 columns there)."""
+    if out.is_terminal:
+        return out
+    from rich.console import Console
+
+    return Console(highlight=False, width=max(width, out.width), no_color=out.no_color)
+
+
+def _table_width(cols: list[int]) -> int:
+    return sum(_COLUMNS[i][1] for i in cols) + 2 * len(cols)
+
+
+def _fit_columns() -> list[int]:
+    """All columns when writing to a file or a pipe (nothing is cut); on a
+    terminal, as many as fit its width."""
+    cols = list(range(len(_COLUMNS)))
+    if not out.is_terminal:
+        return cols
+    for name in _DROP_ORDER:
+        if _table_width(cols) <= out.width:
+            break
+        cols = [i for i in cols if _COLUMNS[i][0] != name]
+    return cols
+
+
+class _TableWriter:
+    """Rows printed in batches with fixed column widths: the table streams."""
+
+    def __init__(self) -> None:
+        self.rows: list[tuple[str, ...]] = []
+        self.header = True
+
+    def add(self, d: Any) -> None:
+        rec = d.record
+        signer = (rec.get("signer") or {}).get("digest") or "-"
+        lf = "-"
+        if rec.get("lifecycle"):
+            lf = f"{rec['lifecycle']}/{rec.get('function')}"
+        gen = d.generation_time
+        gen_ns = None
+        if gen is not None:
+            from ..security.time import time64_to_unix
+
+            with contextlib.suppress(ValueError, OverflowError, OSError):
+                gen_ns = int(round(time64_to_unix(gen) * 1e9))
+        verdict = rec.get("verdict")
+        if verdict:
+            reason = verdict["reason"] + (f" [{verdict['rule']}]" if verdict["outcome"] != "ACCEPT" else "")
+        elif rec.get("error"):
+            e = rec["error"]
+            reason = f"{e.get('reason')} [{e.get('rule')}]"
         else:
-            value = codec.application().decode(type_name, data)
-    except codec.DecodeError as exc:
-        record["ok"] = False
-        record["error"] = {"path": exc.path, "reason": exc.reason, "rule": exc.rule}
-        return record
-    record["ok"] = True
-    record["type"] = type_name
-    record["value"] = codec.to_json(type_name, value)
-    return record
+            reason = ""
+        style = _STYLE.get(d.status, "")
+        self.rows.append(
+            (
+                str(rec["frame"]),
+                _clock(d.source.rx_ns),
+                "-" if d.station is None else str(d.station),
+                signer,
+                d.kind or rec.get("type") or "-",
+                lf,
+                "-" if d.sequence is None else str(d.sequence),
+                _clock(gen_ns),
+                "-" if rec.get("ageMs") is None else f"{rec['ageMs']:.1f}",
+                f"[{style}]{d.status}[/]" if style else d.status,
+                escape(reason),
+            )
+        )
+        if len(self.rows) >= _TABLE_BATCH:
+            self.flush()
+
+    def flush(self) -> None:
+        from rich import box
+        from rich.table import Table
+
+        if not self.rows and not self.header:
+            return
+        table = Table(box=box.SIMPLE_HEAD if self.header else None, show_header=self.header, pad_edge=False, show_edge=False)
+        cols = _fit_columns()
+        for i in cols:
+            name, width, justify = _COLUMNS[i]
+            table.add_column(name, width=width, justify=justify, no_wrap=name != "reason", overflow="fold" if name == "reason" else "ellipsis")  # type: ignore[arg-type]
+        for row in self.rows:
+            table.add_row(*(row[i] for i in cols))
+        _console(_table_width(cols)).print(table)
+        self.rows.clear()
+        self.header = False
+
+
+def _error_line(d: Any) -> str:
+    e = d.record["error"] or {}
+    where = e.get("path") or d.record.get("type") or "frame"
+    if e.get("stage") == "link":
+        return f"[bold red]frame {d.record['frame']}:[/] {escape(str(e.get('reason')))} \\[{e.get('rule')}]"
+    return f"[bold red]frame {d.record['frame']}:[/] decode error at {escape(str(where))}: {escape(str(e.get('reason')))} \\[{e.get('rule')}]"
+
+
+def _verbose(d: Any) -> None:
+    from ._render import value_tree
+
+    rec = d.record
+    bits = [f"[bold]frame {rec['frame']}[/]", f"{rec['length']} bytes"]
+    if rec.get("rxTime"):
+        bits.append(rec["rxTime"])
+    bits.append(escape(d.kind or rec.get("type") or ""))
+    verdict = rec.get("verdict")
+    if verdict:
+        bits.append(f"[{_STYLE.get(d.status, '')}]{verdict['outcome']}[/] {verdict['reason']} \\[{verdict['rule']}]")
+    title = " ".join(b for b in bits if b)
+    tree_value: dict[str, Any] = {}
+    if rec.get("link"):
+        tree_value["link"] = rec["link"]
+    if rec.get("label"):
+        tree_value["label"] = rec["label"]
+    if verdict:
+        tree_value["verdict"] = verdict
+    if isinstance(d.value, dict):
+        tree_value.update(d.value)
+    elif d.value is not None:
+        tree_value["value"] = d.value
+    out.print(value_tree(title, tree_value))
+
+
+def _print_summary(doc: dict[str, Any]) -> None:
+    from rich.table import Table
+
+    def fmt(v: Any, unit: str = "") -> str:
+        return "n/a" if v is None else f"{v}{unit}"
+
+    inp = doc["input"]
+    out.print(f"[bold]{escape(inp['name'])}[/] ({inp['format']}): {doc['frames']} frames" + ("" if doc["verified"] else " [dim](unverified: give --trust for verdicts)[/]"))
+    table = Table(title="per sender")
+    for col in ("sender", "frames", "ACCEPT", "DEGRADE", "REJECT", "UNVERIFIED", "ERROR", "PRR (seq)", "latency p95", "deadline misses", "info age", "main reason"):
+        table.add_column(col, justify="left" if col in ("sender", "main reason") else "right")
+    for s in doc["senders"]:
+        v = s["verdicts"]
+        main = next(iter(s["reasons"].items()), ("", 0))
+        table.add_row(
+            "-" if s["station"] is None else str(s["station"]),
+            str(s["frames"]),
+            *(str(v[k]) for k in ("ACCEPT", "DEGRADE", "REJECT", "UNVERIFIED", "ERROR")),
+            fmt(s["prrSequence"]),
+            fmt(s["latencyP95Ms"], " ms"),
+            str(s["deadlineMisses"]),
+            fmt(s["informationAgeMs"], " ms"),
+            f"{main[0]} ({main[1]})" if main[0] else "",
+        )
+    _console(150).print(table)
+    link = doc["link"]
+    v = doc["verdicts"]
+    out.print("verdicts                   " + ", ".join(f"{k} {n}" for k, n in v.items() if n or k in ("ACCEPT", "REJECT")))
+    if doc["reasons"]:
+        out.print("reasons                    " + ", ".join(f"{k} {n}" for k, n in list(doc["reasons"].items())[:8]))
+    out.print(f"PRR                        {fmt(link['prrSequence'])} (from sequence gaps)")
+    out.print(f"latency                    mean {fmt(link['latencyMeanMs'], ' ms')}, p95 {fmt(link['latencyP95Ms'], ' ms')} ({link['latencyFrames']} frames with a known transmit time)")
+    out.print(f"deadline misses            {link['deadlineMisses']} (rate {fmt(link['deadlineMissRate'])}, > {link['deadlineMs']} ms)")
+    out.print(f"information age            {fmt(link['informationAgeMs'], ' ms')} (time average)")
+    if not inp["complete"]:
+        out.print(f"[bold red]input incomplete:[/] {escape(str(inp['problem']))}")
+
+
+@contextlib.contextmanager
+def _progress(source: Any) -> Iterator[Callable[[], None]]:
+    """A rich progress bar on stderr, only when stderr is a terminal."""
+    if not err.is_terminal:
+        yield lambda: None
+        return
+    from rich.progress import BarColumn, DownloadColumn, Progress, TextColumn, TimeRemainingColumn
+
+    with Progress(TextColumn("decoding"), BarColumn(), DownloadColumn(), TimeRemainingColumn(), console=err, transient=True) as prog:
+        task = prog.add_task("decoding", total=source.size)
+        last = [0.0]
+
+        def tick() -> None:
+            now = time.monotonic()
+            if now - last[0] >= 0.1:
+                last[0] = now
+                done, total = source.progress()
+                prog.update(task, completed=done, total=total)
+
+        yield tick
+
+
+# -- run ------------------------------------------------------------------------------
 
 
 def run(args: argparse.Namespace) -> int:
     from .. import codec
-    from ._render import value_tree
+    from ..decoding import Annotator, FrameSource, SourceError
 
     if args.type not in codec.application().types:
         raise CliError(f"unknown ASN.1 type {args.type!r} (see asn1/V2V-Tactical.asn)")
-    data = read_input(args.input)
-    failures = 0
-    seen = 0
-    for frame in iter_frames(data, args.format):
-        seen += 1
-        if frame.data is None:
-            record: dict[str, Any] = {"length": 0, "ok": False, "error": {"path": "", "reason": frame.error, "rule": "ENC-002"}}
-        else:
-            record = decode_frame(args.type, frame.data)
-        record = {"frame": frame.index, **record}
-        if not record["ok"]:
-            failures += 1
-        if args.json:
-            emit_json(record)
-        elif record["ok"]:
-            title = f"[bold]frame {frame.index}[/] {record['length']} bytes: {escape(record.get('message', args.type))}"
-            out.print(value_tree(title, record["value"]))
-        else:
-            e = record["error"]
-            where = e["path"] or args.type
-            err.print(f"[bold red]frame {frame.index}:[/] decode error at {escape(where)}: {escape(str(e['reason']))} \\[{e['rule']}]")
-    if seen == 0:
+    if args.deadline_ms <= 0:
+        raise CliError("--deadline-ms must be positive")
+    keep = _Filter(args)
+    trust = _load_trust(args.trust) if args.trust else None
+    if trust is not None and args.type != "V2vPdu":
+        raise CliError("--trust judges V2V frames; it cannot be combined with --type")
+    now = None
+    if args.now is not None:
+        from ..security.time import iso_to_time64
+
+        try:
+            now = iso_to_time64(args.now)
+        except ValueError as exc:
+            raise CliError(f"--now: {exc}") from None
+    elif trust is not None:
+        from ..security.time import now_time64
+
+        now = now_time64()
+    try:
+        source = FrameSource(args.input, args.format, keep_raw=bool(args.annotate))
+    except SourceError as exc:
+        raise CliError(str(exc)) from None
+    annotator = None
+    with source:
+        if args.annotate:
+            if source.format not in ("pcap", "pcapng"):
+                raise CliError(f"--annotate writes a capture back: the input is {source.format}, not pcap or pcapng (see v2v trace export)")
+            if source.same_file(args.annotate):
+                raise CliError(f"--annotate {args.annotate}: that is the input; the input is never modified")
+            target = Path(args.annotate)
+            if target.is_dir():
+                raise CliError(f"--annotate {args.annotate}: is a directory")
+            if target.exists() and not args.force:
+                raise CliError(f"--annotate {args.annotate}: already exists (use --force to overwrite)")
+            try:
+                annotator = Annotator(args.annotate)
+            except OSError as exc:
+                raise CliError(f"--annotate {args.annotate}: cannot write ({exc.strerror})") from None
+        try:
+            code = _decode_all(args, source, keep, trust, now, annotator)
+        except BaseException:
+            if annotator is not None:
+                annotator.abort()
+            raise
+    return code
+
+
+def _decode_all(args: argparse.Namespace, source: Any, keep: _Filter, trust: Any, now: int | None, annotator: Any) -> int:
+    from ..decoding import FrameDecoder, SourceEnd, SourceError, Summary
+
+    decoder = FrameDecoder(trust=trust, type_name=args.type, deadline_ms=args.deadline_ms, now=now, want_value=args.json or args.verbose or source.format in ("hex", "raw"))
+    summary = Summary(deadline_ms=args.deadline_ms, verifying=trust is not None)
+    table = _TableWriter() if not (args.json or args.verbose or args.summary) else None
+    records = skipped = failures = 0
+    end: SourceEnd | None = None
+    # A hex or raw input of one frame is shown as its tree, not a one-row table.
+    single: list[Any] | None = [] if table is not None and source.format in ("hex", "raw") else None
+    with _progress(source) as tick:
+        try:
+            for item in source:
+                if isinstance(item, SourceEnd):
+                    end = item
+                    break
+                records += 1
+                tick()
+                if item.not_wsmp:  # ARP, another UDP port...: not ours, passed through
+                    skipped += 1
+                    if annotator is not None:
+                        annotator.write(item, None)
+                    continue
+                d = decoder.decode(item, source.metadata)
+                if annotator is not None:
+                    annotator.write(item, d)
+                if not keep(d):
+                    continue
+                summary.add(d)
+                if d.failed:
+                    failures += 1
+                if args.summary:
+                    continue
+                if args.json:
+                    emit_json(d.record)
+                    continue
+                if d.status == "ERROR":
+                    err.print(_error_line(d))
+                if table is not None:
+                    if single is not None:  # hex/raw: hold the first frame back
+                        if single == []:
+                            single.append(d)
+                            continue
+                        table.add(single.pop()) if single else None
+                        single = None
+                    table.add(d)
+                elif args.verbose and d.status != "ERROR":
+                    _verbose(d)
+        except SourceError as exc:
+            raise CliError(str(exc)) from None
+    if single:
+        table = None
+        if single[0].status != "ERROR":
+            _verbose(single[0])
+    if table is not None:
+        table.flush()
+    if records == 0 and end is None:
         raise CliError("input holds no frame")
-    return ExitCode.FAILURE if failures else ExitCode.OK
+    if annotator is not None:
+        annotator.commit()
+    problem = None
+    if end is not None:
+        problem = end.message + f" [{end.rule}]"
+        what = "cut short" if end.kind == "truncated" else "corrupt"
+        err.print(f"[bold red]input {what}:[/] {escape(end.message)} \\[{end.rule}]; decoded {records} record(s) up to there")
+    if skipped and not args.json:
+        err.print(f"[dim]{skipped} record(s) are not WSMP (skipped)[/]")
+    if annotator is not None and not args.json:
+        err.print(f"wrote {escape(str(annotator.path))}: {annotator.count} records, annotated")
+    if args.summary:
+        doc = summary.to_dict()
+        doc["input"] = {"name": source.name, "format": source.format, "records": records, "skipped": skipped, "complete": end is None, "problem": problem}
+        if source.truth:
+            in_range = sum(int(v) for v in source.truth.get("inRange", {}).values())
+            delivered = sum(int(v) for v in source.truth.get("deliveredInRange", {}).values())
+            doc["link"]["prr"] = round(delivered / in_range, 4) if in_range else None
+        if args.json:
+            emit_json(doc)
+        else:
+            _print_summary(doc)
+    return int(ExitCode.FAILURE if failures or end is not None else ExitCode.OK)
