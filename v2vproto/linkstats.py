@@ -1,7 +1,7 @@
 """Link figures of a stream of received frames: one accumulator, shared.
 
 What a receiver can measure about its link, from the frames it received
-(spec/traces.md, "Replay figures" [TRC-063]..[TRC-065]):
+(spec/traces.md [TRC-061], spec/decoding.md [DEC-021], [DEC-022]):
 
 * **latency** (receive - transmit, where the transmit time is known) in a
   histogram of 1 ms bins, hence its mean and quantiles (the upper edge of
@@ -154,7 +154,7 @@ class LinkStats:
         self._ages: dict[Hashable, _Age] = {}
 
     def latency(self, rx_ns: int, tx_ns: int) -> None:
-        """One frame whose transmit time is known [TRC-063]."""
+        """One frame whose transmit time is known [DEC-021]."""
         lat_us = (rx_ns - tx_ns) // 1000
         self._hist[lat_us // 1000] += 1
         if lat_us > self._deadline_us:
@@ -164,7 +164,7 @@ class LinkStats:
         """One beacon the receiver took in (accepted or degraded, or simply
         decoded when nothing verifies): ``stream`` is (receiver, sender),
         ``now`` the receive time and ``generation_time`` the envelope's, both
-        Time64 µs [TRC-064], [TRC-065]."""
+        Time64 µs [DEC-022]."""
         st = self._seqs.get(stream)
         if st is None:
             self._seqs[stream] = _Seq(sequence, sequence, 1)
