@@ -18,6 +18,11 @@ allows), that limit and, as frames per second and as a ratio to it:
 * optionally the multi-core speed-up of independent replays.
 
 Frames are signed before a measurement starts; only ``receive`` is timed.
+Per-frame figures are *process CPU time* (``time.process_time``) of whole
+passes, best pass of several: on a shared machine the wall clock also counts
+other processes' time slices, CPU time counts only this single-threaded
+process's own work, which is what "one core" means here.  The multi-core
+speed-up is wall time, since that is what parallelism buys.
 The numbers are measurements, not assertions: the tests check that the
 bench runs and that its JSON has the documented shape, never speeds.
 """
@@ -122,6 +127,9 @@ def _pin_one_core() -> int | None:
         return None
 
 
+_clock = time.process_time
+
+
 def _time(fn: Callable[[int], Any], n: int, min_seconds: float) -> tuple[float, int]:
     """Seconds per call of ``fn(i)`` for i in 0..n-1, over at least ``min_seconds``
     (whole passes; the best pass wins, which discards scheduler noise)."""
@@ -132,10 +140,10 @@ def _time(fn: Callable[[int], Any], n: int, min_seconds: float) -> tuple[float, 
     gc.disable()
     try:
         while True:
-            t0 = time.perf_counter()
+            t0 = _clock()
             for i in range(n):
                 fn(i)
-            dt = time.perf_counter() - t0
+            dt = _clock() - t0
             best = min(best, dt / n)
             ops += n
             spent += dt
@@ -268,10 +276,10 @@ def _rx_rows(fx: _Fixture, n: int, min_seconds: float) -> list[Row]:
                 base = st.verify_count
                 receive = st.receive
                 out = []
-                t0 = time.perf_counter()
+                t0 = _clock()
                 for i, (f, _g) in enumerate(frames):
                     out.append(receive(f, now_of(i)))
-                dt = time.perf_counter() - t0
+                dt = _clock() - t0
                 verifies = st.verify_count - base
                 verdicts = Counter(f"{v.outcome.value}:{v.reason.name}" for v in out)
                 best = min(best, dt / len(frames))
@@ -374,11 +382,11 @@ def _scaling_point(neighbors: int, frames: int, pool: int) -> dict[str, Any]:
         m = min(block, frames - done)
         batch = [fx.frame(done + j, at_us=fx.t0 + (done + j) * period) for j in range(m)]
         receive = st.receive
-        t0 = time.perf_counter()
+        t0 = _clock()
         for f, g in batch:
             v = receive(f, g + 2_000)
             verdicts[v.outcome.value] += 1
-        timed += time.perf_counter() - t0
+        timed += _clock() - t0
         done += m
         checkpoints.append((done, timed))
     rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
@@ -474,6 +482,7 @@ def run_bench(
         "cryptography": crypto_version,
         "quick": quick,
         "loadAverage": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
+        "clock": "process CPU time (time.process_time), best pass",
     }
     say("verify limit")
     per, ops = _verify_limit(min_s)

@@ -75,6 +75,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     rp.add_argument("--html", metavar="FILE", help="write an HTML report")
     rp.add_argument("--force", action="store_true", help="overwrite existing report files")
     rp.add_argument("--no-progress", action="store_true", help="no progress bar")
+    rp.add_argument("--workers", type=int, default=0, metavar="N", help="IUT processes running cases side by side; 0 = all cores (default) with --iut, always 1 with --iut-tcp")
     rp.add_argument("--show-passed", action="store_true", help="list passed cases in the summary too")
     rp.set_defaults(func=run_run)
 
@@ -125,10 +126,11 @@ def run_run(args: argparse.Namespace) -> int:
     from conformance import report
     from conformance.adapter import ProcessIut, TcpIut, parse_hostport
     from conformance.cases import configure_for, tx_checker
-    from conformance.runner import run_cases
 
     if args.timeout <= 0 or args.request_timeout <= 0:
         raise CliError("--timeout and --request-timeout must be positive")
+    if args.workers < 0:
+        raise CliError("--workers must be >= 0")
     cases = _cases(args)
     # refuse to overwrite before spending time on the run
     outputs = {}
@@ -165,9 +167,13 @@ def run_run(args: argparse.Namespace) -> int:
         def on_result(r: Any) -> None:
             progress.update(task, advance=1, last=f"{r.case_id} {r.verdict.value}")
 
-        run = run_cases(
+        from ..perf import default_workers, run_cases_parallel
+
+        workers = 1 if args.iut is None else (args.workers or default_workers())
+        run = run_cases_parallel(
             cases,
-            iut,
+            (lambda: ProcessIut(args.iut, request_timeout=args.request_timeout)) if workers > 1 else (lambda: iut),
+            workers=workers,
             configure=configure_for,
             tx_checker=tx_checker,
             case_timeout=args.timeout,

@@ -59,6 +59,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     r.add_argument("trace", help="MCAP trace")
     r.add_argument("--no-auth", action="store_true", help="the ablation: disable authentication (ABL-001)")
     r.add_argument("--deadline-ms", type=int, default=250, help="deadline for the deadline-miss rate (default 250)")
+    r.add_argument("--workers", type=int, default=0, help="processes over receiver partitions; 0 = all cores (default), 1 = serial")
     r.add_argument("--json", action="store_true")
     r.set_defaults(func=run_replay)
 
@@ -255,7 +256,18 @@ def _replay(path: str, authenticate: bool, deadline_ms: int = 250) -> Any:
 
 
 def run_replay(args: argparse.Namespace) -> int:
-    result = _replay(args.trace, not args.no_auth, args.deadline_ms)
+    if args.workers < 0:
+        raise CliError("--workers must be >= 0")
+    from ..perf import default_workers
+
+    workers = args.workers or default_workers()
+    if workers == 1:
+        result = _replay(args.trace, not args.no_auth, args.deadline_ms)
+    else:
+        from ..perf import replay_parallel
+
+        with _translate(), err.status(f"replaying on {workers} processes" + ("" if not args.no_auth else " (no auth)")):
+            result = replay_parallel([args.trace], workers=workers, authenticate=not args.no_auth, deadline_ms=args.deadline_ms)
     doc = result.to_dict()
     doc["trace"] = args.trace
     if args.json:
