@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import gc
 import json
 import os
 import shutil
@@ -125,17 +126,25 @@ def test_generation_and_replay_memory_does_not_grow_with_length(tmp_path: Path) 
 
     gen_peaks, rep_peaks = [], []
     counts = []
+    paths = []
     for duration in (3.0, 12.0):
-        cfg = TraceConfig(scenario=ScenarioConfig(n_aircraft=8, duration_s=duration, seed=1), faults=FaultConfig(rates={"mixed": 0.05}))
-        path = tmp_path / f"{duration}.mcap"
+        # no episodes: the short trace would have none (an episode needs 10 s)
+        scn = ScenarioConfig(n_aircraft=8, duration_s=duration, seed=1, episodes=())
+        cfg = TraceConfig(scenario=scn, faults=FaultConfig(rates={"mixed": 0.05}))
+        paths.append(tmp_path / f"{duration}.mcap")
+        gc.collect()
         tracemalloc.start()
         # a small chunk, so that both traces span several chunks of the writer's buffer
-        counts.append(generate_trace(cfg, path, chunk_size=16 * 1024).frames)
+        counts.append(generate_trace(cfg, paths[-1], chunk_size=16 * 1024).frames)
         gen_peaks.append(tracemalloc.get_traced_memory()[1])
-        tracemalloc.reset_peak()
-        base = tracemalloc.get_traced_memory()[0]
-        replay_trace(path)
-        rep_peaks.append(tracemalloc.get_traced_memory()[1] - base)
+        tracemalloc.stop()
+    for path in paths:
+        gc.collect()
+        tracemalloc.start()
+        # station memory is bounded by its retention windows (station.md); shorten
+        # them so that both traces outlast every window
+        replay_trace(path, station_overrides={"transaction_retention_ms": 2000, "sequence_memory_ms": 2000, "neighbor_expiry_ms": 2000})
+        rep_peaks.append(tracemalloc.get_traced_memory()[1])
         tracemalloc.stop()
     assert counts[1] > 3.5 * counts[0]
     assert gen_peaks[1] < gen_peaks[0] * 1.6, gen_peaks

@@ -230,14 +230,15 @@ def read_metadata(path: str | os.PathLike[str]) -> tuple[dict[str, Any], dict[st
 def iter_trace(path: str | os.PathLike[str], *, receivers: list[int] | None = None) -> Iterator[RxFrame]:
     """Stream the received frames of a trace with their labels, in file order
     (receive-time order per receiver) [TRC-006]."""
-    from mcap.exceptions import McapError
-    from mcap.reader import make_reader
+    from mcap.reader import NonSeekingReader
 
     fh = _open(path)
     pending_frames: dict[tuple[int, int], tuple[int, int, bytes]] = {}
     pending_labels: dict[tuple[int, int], Label] = {}
     try:
-        reader = make_reader(fh)
+        # the non-seeking reader holds one chunk at a time; the seeking reader's
+        # message queue grows with the file (mcap 1.x)
+        reader = NonSeekingReader(fh)
         channel_receiver: dict[int, tuple[int, str]] = {}
         try:
             for _schema, channel, message in reader.iter_messages(log_time_order=False):
