@@ -222,12 +222,19 @@ def replay_trace(
     authenticate: bool = True,
     deadline_ms: int = DEFAULT_DEADLINE_MS,
     progress: Callable[[int, int], None] | None = None,
+    partition: tuple[int, int] = (0, 1),
     station_overrides: dict[str, Any] | None = None,
 ) -> ReplayResult:
     """Run the reference station over the trace at ``path`` (see the module
     docstring).  ``progress(frames_done, frames_total)`` is called now and then;
     ``station_overrides`` sets further :class:`StationConfig` values (the timing
-    the labels assume always comes from the trace)."""
+    the labels assume always comes from the trace).
+
+    ``partition=(k, n)`` replays only the receivers ``sorted(receivers)[k::n]``
+    (receivers are independent stations), so n workers can share one trace;
+    the trace-level counts (``traces``, ground-truth PRR) go to partition 0,
+    and merging the n results gives the whole replay
+    (:func:`v2vproto.perf.parallel.replay_parallel`)."""
     from ..station import ReferenceStation, StationConfig
 
     meta, summary, stats = read_metadata(path)
@@ -245,10 +252,15 @@ def replay_trace(
     except (TypeError, ValueError) as exc:
         raise TraceError(f"trace timing parameters are invalid ({exc})", rule="TRC-002") from None
     store = trust_store_for(meta) if authenticate else None
-    stations = {rid: ReferenceStation(config, store) for rid in receivers}
+    part, parts = partition
+    if not (parts >= 1 and 0 <= part < parts):
+        raise ValueError(f"bad partition {partition!r}")
+    mine = set(sorted(receivers)[part::parts])
+    stations = {rid: ReferenceStation(config, store) for rid in receivers if rid in mine}
+    others = set(receivers) - mine
     leaps = int(meta["timeBase"]["leapSeconds"])
     total = sum(n for topic, n in stats.get("perChannel", {}).items() if topic.endswith("/frames"))
-    res = ReplayResult(authenticate=authenticate, deadline_ms=deadline_ms, traces=1)
+    res = ReplayResult(authenticate=authenticate, deadline_ms=deadline_ms, traces=1 if part == 0 else 0)
     seqs: dict[tuple[int, int], _SeqState] = {}
     ages: dict[tuple[int, int], _AgeState] = {}
     deadline_us = deadline_ms * 1000
@@ -256,6 +268,8 @@ def replay_trace(
     for item in iter_trace(path):
         station = stations.get(item.receiver)
         if station is None:
+            if item.receiver in others:
+                continue  # another partition's receiver
             raise TraceError(f"frames for receiver {item.receiver}, which the metadata does not list", rule="TRC-002")
         now = unix_ns_to_time64(item.rx_ns, leaps)
         verdict = station.receive(item.frame, now)
@@ -316,7 +330,7 @@ def replay_trace(
     for ag in ages.values():
         res.age_integral_us2 += ag.integral
         res.age_duration_us += ag.last_rx - ag.first_rx
-    if summary is not None:
+    if summary is not None and part == 0:
         res.truth_in_range = sum(int(v) for v in summary.get("inRange", {}).values())
         res.truth_delivered = sum(int(v) for v in summary.get("deliveredInRange", {}).values())
     if progress is not None:
