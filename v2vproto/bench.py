@@ -115,16 +115,26 @@ class BenchResult:
 # -- timing ---------------------------------------------------------------------
 
 
-def _pin_one_core() -> int | None:
-    """Run this process on one core (the lowest it may use); the core, or None."""
+def _pin_one_core() -> tuple[int | None, set[int] | None]:
+    """Run this process on one core (the lowest it may use): (the core, the
+    previous affinity to restore), or (None, None)."""
     if not hasattr(os, "sched_setaffinity"):
-        return None
+        return None, None
     try:
-        cores = sorted(os.sched_getaffinity(0))
-        os.sched_setaffinity(0, {cores[0]})
-        return cores[0]
+        before = set(os.sched_getaffinity(0))
+        core = min(before)
+        os.sched_setaffinity(0, {core})
+        return core, before
     except OSError:
-        return None
+        return None, None
+
+
+def _unpin(before: set[int] | None) -> None:
+    if before and hasattr(os, "sched_setaffinity"):
+        try:
+            os.sched_setaffinity(0, before)
+        except OSError:
+            pass
 
 
 _clock = time.process_time
@@ -362,11 +372,11 @@ def _envelope_rows(fx: _Fixture, min_seconds: float) -> list[Row]:
 
 def _scaling_point(neighbors: int, frames: int, pool: int) -> dict[str, Any]:
     """One scaling point in its own process: a station with ``neighbors`` senders
-    receives a streamed trace of ``frames`` valid beacons, 100 ms per sender
-    (10 Hz).  Frames are cycled from a pre-signed pool of ``pool`` frames per
-    sender whose header generation time is the same as the payload's; the
-    pool's frames are re-signed with fresh times as the stream advances, so
-    every frame is genuine and fresh."""
+    receives a stream of ``frames`` valid beacons, every sender at 10 Hz.
+    Frames are made (rewritten from a template and signed) in blocks of
+    ``pool``, outside the timed part, so the stream is never held whole and
+    the process's peak RSS is the station's and the block's, not the
+    trace's."""
     _pin_one_core()
     fx = _Fixture(neighbors)
     st = fx.station()
@@ -419,38 +429,45 @@ def _scaling(points: list[tuple[int, int]], pool: int) -> list[dict[str, Any]]:
 # -- multi-core -----------------------------------------------------------------------
 
 
-def _mc_chunk(args: tuple[int, int, int]) -> tuple[int, float]:
-    """Worker: receive ``frames`` valid beacons of one sender partition."""
-    neighbors, frames, offset = args
-    fx = _Fixture(neighbors)
-    st = fx.station()
-    batch = [fx.frame(offset + j) for j in range(frames)]
-    t0 = time.perf_counter()
-    for f, g in batch:
-        st.receive(f, g + 2_000)
-    return frames, time.perf_counter() - t0
+def _multicore(quick: bool) -> dict[str, Any]:
+    """Speed-up of ``v2v trace replay`` on all cores: one generated trace with
+    several receivers, replayed serially and by
+    :func:`v2vproto.perf.replay_parallel` over every core (receiver
+    partitions), wall time including process start-up; the two results must
+    be identical."""
+    import tempfile
 
+    from .cli import main as cli_main
+    from .perf import default_workers, replay_parallel
 
-def _multicore(frames: int) -> dict[str, Any]:
-    """Speed-up of independent receive work (sender partitions) over all cores:
-    the same total work run by 1 worker and by ``os.cpu_count()`` workers,
-    wall time including process start and frame preparation."""
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    cores = max(cores, os.cpu_count() or 1)
-    parts = max(2, cores) * 2
-    per = frames // parts
-    jobs = [(10, per, k * per) for k in range(parts)]
-    result: dict[str, Any] = {"cores": os.cpu_count(), "partitions": parts, "frames": per * parts}
-    for workers in sorted({1, os.cpu_count() or 1}):
+    n = default_workers()
+    with tempfile.TemporaryDirectory(prefix="v2v-bench-") as tmp:
+        path = os.path.join(tmp, "mc.mcap")
+        argv = ["trace", "generate", "--aircraft", "16" if quick else "30", "--receivers", "8", "--density", "150",
+                "--duration", "2" if quick else "6", "--faults", "mixed", "--fault-rate", "0.3", "-o", path, "--json"]  # fmt: skip
+        import contextlib
+        import io
+
+        with contextlib.redirect_stdout(io.StringIO()):
+            if cli_main(argv) != 0:
+                raise RuntimeError("trace generation failed")
         t0 = time.perf_counter()
-        with ProcessPoolExecutor(max_workers=workers) as ex:
-            done = list(ex.map(_mc_chunk, jobs))
-        wall = time.perf_counter() - t0
-        result[f"wallSeconds{workers}"] = round(wall, 3)
-        result[f"receiveSeconds{workers}"] = round(sum(d for _, d in done), 3)
-    n = os.cpu_count() or 1
-    result["speedup"] = round(result["wallSeconds1"] / result[f"wallSeconds{n}"], 3) if n > 1 else 1.0
-    return result
+        one = replay_parallel([path], workers=1)
+        wall1 = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        many = replay_parallel([path], workers=n)
+        wall_n = time.perf_counter() - t0
+    return {
+        "cores": n,
+        "what": "v2v trace replay, receiver partitions",
+        "frames": one.frames,
+        "wallSeconds1": round(wall1, 3),
+        f"wallSeconds{n}": round(wall_n, 3),
+        "framesPerSecond1": round(one.frames / wall1, 1),
+        f"framesPerSecond{n}": round(one.frames / wall_n, 1),
+        "speedup": round(wall1 / wall_n, 3),
+        "identical": one.to_dict() == many.to_dict(),
+    }
 
 
 # -- the run --------------------------------------------------------------------------
@@ -470,7 +487,7 @@ def run_bench(
 
     t_start = time.perf_counter()
     say = progress or (lambda s: None)
-    core = _pin_one_core()
+    core, affinity = _pin_one_core()
     min_s = 0.3 if quick else 2.0
     n = 200 if quick else 1000
     env = {
@@ -498,9 +515,10 @@ def run_bench(
     for r in rows:
         r.ratio = r.per_second / limit
     result = BenchResult(rows, limit, env)
+    _unpin(affinity)  # the multi-core and scaling parts start processes of their own
     if multicore:
         say("multi-core speed-up")
-        result.multicore = _multicore(800 if quick else 4000)
+        result.multicore = _multicore(quick)
     if scaling:
         pts = [(k, scaling_frames[0]) for k in scaling_neighbors] + [(scaling_neighbors[0], f) for f in scaling_frames[1:]]
         say(f"scaling ({len(pts)} points)")

@@ -59,15 +59,17 @@ def render(doc: dict) -> None:
     """The rich table of a bench result (the dict of BenchResult.to_dict)."""
     limit = doc["verifyLimitPerSecond"]
     t = Table(title=f"v2v bench -- verify limit {limit:,.0f}/s on one core")
-    for col in ("path", "frames/s", "µs/frame", "× limit", "target", "verify/frame", "main verdict"):
-        t.add_column(col, justify="left" if col in ("path", "main verdict") else "right", no_wrap=True)
+    t.add_column("path", no_wrap=True)
+    for col in ("frames/s", "µs/frame", "× limit", "target", "verify/frame"):
+        t.add_column(col, justify="right", no_wrap=True, min_width=len(col))
+    t.add_column("main verdict", overflow="ellipsis", no_wrap=True, max_width=34)
     for r in doc["rows"]:
         ok = r["meetsTarget"]
         ratio = f"{r['ratioToVerify']:.2f}"
         if ok is not None:
             ratio = f"[{'green' if ok else 'red'}]{ratio}[/]"
         main = max(r["verdicts"].items(), key=lambda kv: kv[1], default=("", 0))
-        verdicts = f"{main[0]} ({main[1]})" if main[1] else ""
+        verdicts = f"{main[0].split(':')[-1]} {main[1]}" if main[1] else ""
         t.add_row(
             r["name"],
             f"{r['perSecond']:,.0f}",
@@ -81,8 +83,9 @@ def render(doc: dict) -> None:
     mc = doc.get("multicore")
     if mc:
         n = mc["cores"]
-        out.print(f"multi-core: {mc['frames']} frames in {mc['partitions']} sender partitions: 1 worker {mc['wallSeconds1']} s, "
-                  f"{n} workers {mc.get(f'wallSeconds{n}')} s, speed-up {mc['speedup']}×")
+        out.print(f"multi-core ({mc['what']}): {mc['frames']} frames, 1 worker {mc['wallSeconds1']} s, "
+                  f"{n} workers {mc.get(f'wallSeconds{n}')} s: speed-up {mc['speedup']}×"
+                  + ("" if mc["identical"] else " [red](results differ!)[/]"))
     if doc.get("scaling"):
         s = Table(title="scaling (each point a fresh process)")
         for col in ("neighbors", "frames", "µs/frame", "first 10%", "last 10%", "peak RSS MiB", "RSS growth MiB", "station entries"):
