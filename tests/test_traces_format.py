@@ -120,7 +120,7 @@ def test_tshark_shows_no_malformed_frame(trace: Path, tmp_path: Path) -> None:
     assert bad.stdout.strip() == ""
 
 
-@pytest.mark.rule("TRC-006", "TRC-051")
+@pytest.mark.rule("TRC-051")
 def test_generation_and_replay_memory_does_not_grow_with_length(tmp_path: Path) -> None:
     from v2vproto.traces.replay import replay_trace
 

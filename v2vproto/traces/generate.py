@@ -10,7 +10,7 @@ it (or a fault needs it), once.  Each reception is pushed into a heap keyed
 by receive time; a frame leaves the heap as soon as no later transmission can
 arrive before it (latency is never negative), so the heap holds at most the
 frames of the longest latency-plus-fault delay -- its size does not grow
-with the trace [TRC-006].
+with the trace [TRC-051].
 
 Randomness: separate ``random.Random`` streams for the scenario, each
 receiver's link and each receiver's faults, all seeded from the scenario

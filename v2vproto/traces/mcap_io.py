@@ -1,4 +1,4 @@
-"""The trace file: MCAP with a fixed topic layout [TRC-001]..[TRC-006].
+"""The trace file: MCAP with a fixed topic layout [TRC-001]..[TRC-051].
 
 Layout (spec/traces.md)::
 
@@ -19,7 +19,7 @@ station's Time64 [TRC-003].  Channels carry no schema (schema id 0).
 :class:`TraceWriter` writes messages as they come (the MCAP writer keeps one
 chunk in memory); :func:`iter_trace` streams them back, pairing each frame
 with its label through a small buffer, so memory does not grow with the
-length of a trace [TRC-006].
+length of a trace [TRC-051].
 """
 
 from __future__ import annotations
@@ -229,7 +229,7 @@ def read_metadata(path: str | os.PathLike[str]) -> tuple[dict[str, Any], dict[st
 
 def iter_trace(path: str | os.PathLike[str], *, receivers: list[int] | None = None) -> Iterator[RxFrame]:
     """Stream the received frames of a trace with their labels, in file order
-    (receive-time order per receiver) [TRC-006]."""
+    (receive-time order per receiver) [TRC-051]."""
     from mcap.reader import NonSeekingReader
 
     fh = _open(path)
