@@ -1,5 +1,5 @@
 """The trace file: MCAP layout, pcap round trip, tshark, streaming memory
-(spec/traces.md TRC-001..TRC-006, TRC-051, TRC-070..TRC-073)."""
+(spec/traces.md TRC-001..TRC-005, TRC-051, TRC-070..TRC-073)."""
 
 from __future__ import annotations
 
