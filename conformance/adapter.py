@@ -27,9 +27,12 @@ from typing import Any
 
 from .protocol import PROTOCOL_VERSION, ProtocolError, decode_line, encode_line, major, validate_request, validate_response
 
-__all__ = ["DEFAULT_REQUEST_TIMEOUT", "Iut", "IutCrashed", "IutFailure", "IutTimeout", "ProcessIut", "TcpIut", "parse_hostport"]
+__all__ = ["DEFAULT_REQUEST_TIMEOUT", "Iut", "IutCrashed", "IutFailure", "IutTimeout", "LocalIut", "ProcessIut", "TcpIut", "parse_hostport"]
 
 DEFAULT_REQUEST_TIMEOUT = 5.0
+#: how long a (re)started adapter has to answer ``hello``: starting a process
+#: can take longer than answering a request
+DEFAULT_START_TIMEOUT = 20.0
 _EOF = object()
 
 
@@ -58,6 +61,7 @@ class Iut:
 
     def __init__(self, request_timeout: float = DEFAULT_REQUEST_TIMEOUT) -> None:
         self.request_timeout = request_timeout
+        self.start_timeout = max(DEFAULT_START_TIMEOUT, request_timeout)
         self._next_id = 1
         self.hello: dict[str, Any] | None = None
         self.restarts = 0
@@ -88,7 +92,7 @@ class Iut:
         """Open the transport and say hello [IUT-010]; returns the hello answer."""
         self._open()
         self._next_id = 1
-        answer = self.request("hello", version=PROTOCOL_VERSION)
+        answer = self.request("hello", timeout=self.start_timeout, version=PROTOCOL_VERSION)
         if not answer["ok"]:
             raise IutFailure(f"hello refused: {answer['error'].get('message', '')}", "IUT-010")
         if major(answer["version"]) != major(PROTOCOL_VERSION):
@@ -106,7 +110,7 @@ class Iut:
         msg = {"id": self._next_id, "op": op, **fields}
         self._next_id += 1
         validate_request(msg)
-        limit = self.request_timeout if timeout is None else min(timeout, self.request_timeout)
+        limit = self.request_timeout if timeout is None else timeout
         self._send(encode_line(msg))
         line = self._recv(max(limit, 0.001))
         try:
@@ -142,13 +146,20 @@ def _kill_group(proc: subprocess.Popen[bytes]) -> None:
 class ProcessIut(Iut):
     """An adapter started as a command; NDJSON over stdin/stdout [IUT-002]."""
 
-    def __init__(self, command: str | list[str], request_timeout: float = DEFAULT_REQUEST_TIMEOUT, cwd: str | None = None) -> None:
+    def __init__(
+        self,
+        command: str | list[str],
+        request_timeout: float = DEFAULT_REQUEST_TIMEOUT,
+        cwd: str | None = None,
+        env: dict[str, str] | None = None,
+    ) -> None:
         super().__init__(request_timeout)
         self.argv = shlex.split(command) if isinstance(command, str) else list(command)
         if not self.argv:
             raise ValueError("empty IUT command")
         self.description = " ".join(shlex.quote(a) for a in self.argv)
         self.cwd = cwd
+        self.env = env
         self._proc: subprocess.Popen[bytes] | None = None
         self._lines: queue.Queue[Any] = queue.Queue()
         self._stderr: collections.deque[str] = collections.deque(maxlen=40)
@@ -163,6 +174,7 @@ class ProcessIut(Iut):
                 stdout=subprocess.PIPE,
                 stderr=subprocess.PIPE,
                 cwd=self.cwd,
+                env=self.env,
                 start_new_session=(os.name == "posix"),
             )
         except FileNotFoundError:
@@ -245,9 +257,9 @@ class ProcessIut(Iut):
         return None if self._proc is None else self._proc.pid
 
 
-def parse_hostport(text: str) -> tuple[str, int]:
+def parse_hostport(text: str, allow_zero: bool = False) -> tuple[str, int]:
     host, sep, port = text.rpartition(":")
-    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+    if not sep or not host or not port.isdigit() or not (0 if allow_zero else 1) <= int(port) < 65536:
         raise ValueError(f"expected HOST:PORT, got {text!r}")
     return host.strip("[]"), int(port)
 
@@ -312,6 +324,35 @@ class TcpIut(Iut):
             except OSError:
                 pass
             self._sock = None
+
+
+class LocalIut(Iut):
+    """An IUT object in this process (``handle(request) -> response``), through
+    the same NDJSON encoding: for self-tests and for running many cases fast."""
+
+    def __init__(self, factory: Any, request_timeout: float = DEFAULT_REQUEST_TIMEOUT) -> None:
+        super().__init__(request_timeout)
+        self.factory = factory
+        self.description = f"in-process {getattr(factory, '__name__', factory)!s}"
+        self._iut: Any = None
+        self._pending: list[bytes] = []
+
+    def _open(self) -> None:
+        self._iut = self.factory()
+        self._pending = []
+
+    def _send(self, data: bytes) -> None:
+        if self._iut is None:
+            raise IutCrashed("IUT is not running")
+        self._pending.append(encode_line(self._iut.handle(decode_line(data))))
+
+    def _recv(self, timeout: float) -> bytes:
+        if not self._pending:
+            raise IutTimeout("no response")
+        return self._pending.pop(0)
+
+    def close(self) -> None:
+        self._iut = None
 
 
 def python_module_command(module: str, *args: str) -> list[str]:

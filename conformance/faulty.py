@@ -153,15 +153,15 @@ class _NoSignatureKey:
 class _UncheckedSignatureStore(TrustStore):
     """Hands out certificates whose key accepts any signature."""
 
-    def lookup(self, hashed_id8: bytes) -> Any:
-        cert = super().lookup(hashed_id8)
+    def lookup(self, hashed_id8: bytes, *args: Any, **kwargs: Any) -> Any:
+        cert = super().lookup(hashed_id8, *args, **kwargs)
         return None if cert is None else _unchecked(cert)
 
-    def certificate_from_bytes(self, coer: bytes) -> Any:
-        return _unchecked(super().certificate_from_bytes(coer))
+    def certificate_from_bytes(self, coer: bytes, *args: Any, **kwargs: Any) -> Any:
+        return _unchecked(super().certificate_from_bytes(coer, *args, **kwargs))
 
-    def validate_chain(self, cert: Any, at_time: int) -> Any:
-        return super().validate_chain(getattr(cert, "_original", cert), at_time)
+    def validate_chain(self, cert: Any, at_time: int, *args: Any, **kwargs: Any) -> Any:
+        return super().validate_chain(getattr(cert, "_original", cert), at_time, *args, **kwargs)
 
 
 def _unchecked(cert: Any) -> Any:
@@ -204,9 +204,9 @@ class SequenceWrapBugStation(ReferenceStation):
 
 
 class _TimelessChainStore(TrustStore):
-    def validate_chain(self, cert: Any, at_time: int) -> Any:
+    def validate_chain(self, cert: Any, at_time: int, *args: Any, **kwargs: Any) -> Any:
         # FAULT: the chain is checked, its validity at the generation time is not [TRU-003]
-        return super().validate_chain(cert, cert.validity[0])
+        return super().validate_chain(cert, cert.validity[0], *args, **kwargs)
 
 
 class _TimelessChainIut(ReferenceIut):
@@ -282,12 +282,12 @@ def _faults() -> dict[str, Fault]:
         ),
         Fault(
             "no-signature-check",
-            "resolves the signer and checks the chain, but never verifies the signature",
+            "resolves the signer and builds the chain, but verifies no signature (frame or certificate)",
             ("TRU-005", "SEC-010"),
             _NoSignatureIut,
             # TRU-005-e is rejected by the lifecycle (NON-STRICT); RPL-002-a's forged
             # preamble is accepted (INCONCLUSIVE)
-            ("TRU-005-a", "TRU-005-b", "TRU-005-c", "TRU-005-d", "DEG-007-a")
+            ("TRU-005-a", "TRU-005-b", "TRU-005-c", "TRU-005-d", "DEG-007-a", "PKI-023-a")
             # the scenario traces' forged spoofs, tampered and refreshed replays
             + ("TRC-042-a", "TRC-042-b", "TRC-042-c", "TRC-042-d", "TRC-042-g", "TRC-042-h"),
         ),

@@ -25,17 +25,17 @@ DEFAULT_CASE_TIMEOUT = 30.0
 
 
 def select_cases(cases: Sequence[Case], patterns: Iterable[str]) -> list[Case]:
-    """Cases whose ID, family or one of whose rules matches any pattern (a
-    glob, or a plain substring of the ID); all cases when there are none.
-    A pattern starting with ``not `` excludes."""
+    """Cases selected by any pattern: a glob on the case ID or family
+    (``RPL-*``), a family name, a rule ID (every case that checks it), or a
+    substring of the ID; all cases when there are none.  A pattern starting
+    with ``not `` excludes."""
     pats = [p.strip() for p in patterns if p.strip()]
     include = [p for p in pats if not p.startswith("not ")]
     exclude = [p[4:].strip() for p in pats if p.startswith("not ")]
 
     def matches(case: Case, pattern: str) -> bool:
-        keys = [case.id, case.family, *case.rules]
         if any(ch in pattern for ch in "*?["):
-            return any(fnmatch.fnmatchcase(k, pattern) for k in keys)
+            return fnmatch.fnmatchcase(case.id, pattern) or fnmatch.fnmatchcase(case.family, pattern)
         return pattern == case.family or pattern in case.rules or pattern in case.id
 
     chosen = [c for c in cases if not include or any(matches(c, p) for p in include)]
@@ -221,7 +221,7 @@ def _run_one(
             if left <= 0:
                 raise IutFailure(f"case timeout ({case_timeout:g} s) reached")
             request = step.request()
-            answer = iut.request(step.op, timeout=left, **step.fields)
+            answer = iut.request(step.op, timeout=min(left, iut.request_timeout), **step.fields)
             shown = {k: v for k, v in answer.items() if k != "id"}
             ex = Exchange(step.role, step.note, request, step.expected, shown)
             result.exchanges.append(ex)

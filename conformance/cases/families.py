@@ -13,6 +13,7 @@ answers come from running each trace through the reference oracle
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
+from functools import cache
 from typing import Any
 
 from v2vproto import codec
@@ -85,7 +86,7 @@ def codec_family(env: Environment) -> Iterator[Case]:
     pdu = codec.encode_pdu(value)
     yield _case("ENC-002-a", F, ("ENC-002", "RCV-005", "RCV-007"), "a signed, truncated V2vPdu is rejected", [rx(env.sign(pdu[:30], OPERATOR, t), t, "authentic frame, V2vPdu cut to 30 octets"), query("neighbors", t)])
     yield _case("ENC-003-a", F, ("ENC-003", "RCV-007"), "a signed V2vPdu with a trailing octet is rejected", [rx(env.sign(pdu + b"\x00", OPERATOR, t), t, "authentic frame, V2vPdu + 1 trailing octet"), query("neighbors", t)])
-    yield _case("ENC-005-a", F, ("ENC-005",), "a V2vPdu of protocolVersion 2 is UNSUPPORTED_PROTOCOL_VERSION", [rx(env.sign(b"\x02" + pdu[1:], OPERATOR, t), t, "authentic frame, V2vPdu version 2")])
+    yield _case("ENC-005-a", F, ("ENC-005", "MSG-001"), "a V2vPdu of protocolVersion 2 is UNSUPPORTED_PROTOCOL_VERSION", [rx(env.sign(b"\x02" + pdu[1:], OPERATOR, t), t, "authentic frame, V2vPdu version 2")])
     yield _case("MSG-013-a", F, ("MSG-013",), "payload generationTime differing from the header's is INCONSISTENT_PAYLOAD", [rx(env.beacon(OPERATOR, t, 1, envelope_time=t + 5 * MS), t + 5 * MS, "payload time 5 ms before the header's")])
     bad_wp = env.beacon_value(OPERATOR, t, 1)[1]["intent"]["waypoints"][::-1]
     yield _case("MSG-014-a", F, ("MSG-014",), "intent waypoints out of order are INCONSISTENT_PAYLOAD", [rx(env.beacon(OPERATOR, t, 1, intent__waypoints=bad_wp), t, "waypoints in decreasing time"), query("neighbors", t)])
@@ -161,14 +162,16 @@ def security_family(env: Environment) -> Iterator[Case]:
             rx(env.beacon(PEER2, t + 200 * MS, 3), t + 200 * MS, "digest-signed beacon of 1004 again"),
         ],
     )
-    yield _case("TRU-002-a", F, ("TRU-002", "PKI-021"), "a ticket under an untrusted root is rejected", [rx(env.sign(env.beacon_value(OPERATOR, t, 1), OPERATOR, t, signer="certificate", rogue=True), t, "beacon of 1002 signed by a ticket of a rogue root"), query("neighbors", t)])
+    yield _case("TRU-002-a", F, ("TRU-002", "PKI-021", "PKI-020"), "a ticket under an untrusted root is rejected", [rx(env.sign(env.beacon_value(OPERATOR, t, 1), OPERATOR, t, signer="certificate", rogue=True), t, "beacon of 1002 signed by a ticket of a rogue root"), query("neighbors", t)])
+    cf = env.beacon(OPERATOR, t, 1, signer="certificate")
+    yield _case("PKI-023-a", F, ("PKI-023", "TRU-002", "PKI-020"), "a carried ticket whose issuer signature is broken is rejected", [rx(flip(cf, len(cf) - 67), t, "certificate-signed beacon, one bit of the ticket's signature flipped"), query("neighbors", t)])
     yield _case("TRU-003-a", F, ("TRU-003", "PKI-024", "TIM-004"), "a ticket expired at the generation time is CERTIFICATE_EXPIRED", [rx(env.beacon(EXPIRED_ID, t, 1), t, "beacon of 1005, ticket expired 2025")])
     yield _case("TRU-003-b", F, ("TRU-003", "PKI-024"), "a ticket not yet valid is CERTIFICATE_NOT_YET_VALID", [rx(env.beacon(FUTURE_ID, t, 1), t, "beacon of 1006, ticket valid from 2027")])
     yield _case("RCV-004-a", F, ("RCV-004", "SEC-005"), "a header without generationTime is INVALID_INPUT", [rx(_with_header(env, env.beacon_value(OPERATOR, t, 1), OPERATOR, {"psid": env.main.psid}), t, "header with psid only"), query("neighbors", t)])
     yield _case("RCV-001-a", F, ("RCV-001", "RCV-006"), "relevance is checked before the signature: a stale forged frame is too old", [rx(flip(env.beacon(OPERATOR, t, 1, validityMs=5000), 30), t + 2 * S, "forged beacon, 2 s old")])
     yield _case("RCV-001-b", F, ("RCV-001",), "the PSID is checked before the signer: unknown signer under another PSID is UNAUTHORIZED_PSID", [rx(env.sign(env.beacon_value(PEER2, t, 1), PEER2, t, psid=0x20), t, "beacon of unknown 1004 under PSID 0x20")])
     yield _case("RCV-003-a", F, ("RCV-003", "SEC-040"), "another PSID is UNAUTHORIZED_PSID", [rx(env.sign(env.beacon_value(OPERATOR, t, 1), OPERATOR, t, psid=0x20), t, "beacon under PSID 0x20")])
-    yield _case("TRU-006-a", F, ("TRU-006", "MSG-011"), "a beacon naming another station than its ticket's is STATION_CERTIFICATE_MISMATCH", [rx(env.beacon(PEER, t, 1, signer_id=OPERATOR), t, "beacon of 1003 signed with 1002's ticket"), query("neighbors", t)])
+    yield _case("TRU-006-a", F, ("TRU-006", "MSG-011", "PKI-003"), "a beacon naming another station than its ticket's is STATION_CERTIFICATE_MISMATCH", [rx(env.beacon(PEER, t, 1, signer_id=OPERATOR), t, "beacon of 1003 signed with 1002's ticket"), query("neighbors", t)])
     rx_c = RX_ALL
     yield _case("TRU-007-a", F, ("TRU-007", "PKI-011"), "PRIORITY from a ticket without it is FUNCTION_NOT_PERMITTED_BY_SSP", [rx(env.coordination("propose", PEER, t, 1, function="priority", participants=(PEER, IUT_ID)), t, "PRIORITY PROPOSE of basic 1003"), query("transactions", t)], rx_c)
     yield _case("TRU-007-b", F, ("TRU-007", "PKI-010"), "PRIORITY from an operator ticket is ACCEPTed", [rx(env.coordination("propose", OPERATOR, t, 1, function="priority"), t, "PRIORITY PROPOSE of operator 1002"), query("transactions", t)], rx_c)
@@ -588,6 +591,7 @@ _SCENARIO_RULES = {
 }
 
 
+@cache
 def scenario_traces() -> list[tuple[str, str, float, int, list[tuple[int, bytes, Any]], dict[str, Any]]]:
     """(case ID, fault family, density, aircraft, [(rx time, frame, label)],
     configure environment) of every scenario case: the frames one receiver

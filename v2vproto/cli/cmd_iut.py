@@ -66,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
         from conformance.adapter import parse_hostport
 
         try:
-            host, port = parse_hostport(args.listen)
+            host, port = parse_hostport(args.listen, allow_zero=True)
         except ValueError as exc:
             raise CliError(f"--listen: {exc}") from None
         try:

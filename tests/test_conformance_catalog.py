@@ -1,0 +1,127 @@
+"""The catalog: stable IDs that follow the spec, every rule named exists,
+and the oracle's answers make sense family by family (hand-checked here, so
+that a broken oracle cannot silently define a broken suite)."""
+
+from __future__ import annotations
+
+import re
+from collections import Counter
+
+import pytest
+
+from conformance.cases import FAMILIES, catalog, coverage
+from conformance.cases.families import scenario_traces
+from v2vproto.spec_rules import load_rules
+
+CASES = {c.id: c for c in catalog()}
+
+
+def rx_answers(case_id: str, role: str = "test") -> list[dict]:
+    return [s.expected for s in CASES[case_id].steps if s.op == "rx" and s.role == role]
+
+
+def test_ids_follow_the_spec_and_name_their_first_rule():
+    rules = load_rules()
+    assert len(CASES) == len(catalog()) >= 120
+    for case in CASES.values():
+        m = re.fullmatch(r"([A-Z]{2,4}-\d{3})-([a-z])", case.id)
+        assert m, case.id
+        assert m.group(1) == case.rules[0], f"{case.id} does not name its first rule {case.rules[0]}"
+        for rid in case.rules:
+            assert rid in rules, f"{case.id} names {rid}, which is not in spec/"
+        assert case.description and case.steps and case.family in FAMILIES
+        assert all(s.expected is not None for s in case.steps)
+
+
+def test_families_are_all_populated():
+    counts = Counter(c.family for c in CASES.values())
+    assert set(counts) == set(FAMILIES)
+    assert all(n >= 4 for n in counts.values()), counts
+
+
+def test_the_catalog_is_deterministic():
+    from conformance.cases import oracle_answers
+
+    for cid in ("SEC-030-a", "LIF-006-a", "TRC-042-g"):
+        case = CASES[cid]
+        assert oracle_answers(case) == case.steps
+
+
+@pytest.mark.rule("TRU-005", "SEC-011", "RCV-008")
+def test_tampered_frames_are_rejected_and_leave_no_belief():
+    for cid in ("TRU-005-a", "TRU-005-b", "TRU-005-c", "TRU-005-d", "TRU-005-e", "DEG-007-a"):
+        (answer,) = rx_answers(cid)
+        assert (answer["verdict"], answer["reason"]) == ("REJECT", "CRYPTO_VERIFICATION_FAILURE"), cid
+        belief = [s.expected for s in CASES[cid].steps if s.op == "query"]
+        assert all(not (b.get("neighbors") or b.get("transactions")) for b in belief), cid
+    (answer,) = rx_answers("SEC-030-a")
+    assert answer["verdict"] == "ACCEPT" and answer["reason"] == "OK"
+
+
+@pytest.mark.rule("RPL-001", "RPL-002")
+def test_replays_are_rejected_after_an_accepted_original():
+    for cid in ("RPL-001-a", "RPL-001-b", "RPL-001-c", "RPL-001-d", "RPL-001-e", "RPL-002-b"):
+        assert all(a["verdict"] == "ACCEPT" for a in rx_answers(cid, "preamble")), cid
+        assert rx_answers(cid)[-1]["reason"] == "REPLAYED_SPDU", cid
+    assert rx_answers("RPL-002-a") == [{**rx_answers("RPL-002-a")[0], "verdict": "ACCEPT", "reason": "OK"}]
+
+
+@pytest.mark.rule("SEQ-001", "SEQ-003")
+def test_wrap_around_and_reorder():
+    assert [a["reason"] for a in rx_answers("SEQ-001-a")] == ["OK"]
+    assert [a["reason"] for a in rx_answers("SEQ-001-b")] == ["OK", "OK"]
+    assert [a["reason"] for a in rx_answers("SEQ-001-c")] == ["OUT_OF_ORDER_BEACON"]
+    assert [a["reason"] for a in rx_answers("SEQ-003-a")] == ["OUT_OF_ORDER_BEACON"]
+    (q,) = [s.expected for s in CASES["SEQ-003-a"].steps if s.op == "query"]
+    assert [n["sequence"] for n in q["neighbors"]] == [2]
+
+
+@pytest.mark.rule("RLV-001", "RLV-002", "DEG-001", "DEG-003", "DEG-006")
+def test_freshness_and_degrade_answers():
+    assert rx_answers("RLV-001-a")[0]["verdict"] == "ACCEPT"
+    for cid in ("RLV-001-b", "RLV-001-c"):
+        assert rx_answers(cid)[0]["reason"] == "GENERATION_TIME_TOO_FAR_IN_FUTURE"
+    assert rx_answers("RLV-002-b")[0]["reason"] == "GENERATION_TIME_TOO_FAR_IN_PAST"
+    assert rx_answers("DEG-001-a")[0] | {} == {**rx_answers("DEG-001-a")[0], "verdict": "DEGRADE", "reason": "DEGRADED_PAST_DEADLINE"}
+    spoof = rx_answers("DEG-003-a")[0]
+    assert (spoof["verdict"], spoof["authority"]) == ("DEGRADE", "none")
+    assert rx_answers("DEG-006-a")[0]["reason"] == "DEGRADED_SPOOFING_SUSPECTED"
+
+
+@pytest.mark.rule("LIF-003", "LIF-006", "GEN-005")
+def test_lifecycle_answers():
+    assert rx_answers("LIF-003-a")[0]["reason"] == "NOT_A_PARTICIPANT"
+    ticks = [s.expected["expired"] for s in CASES["LIF-006-a"].steps if s.op == "tick"]
+    assert ticks[0] == [] and [e["kind"] for e in ticks[1]] == ["transaction"]
+    states = [s.expected["transactions"][0]["state"] for s in CASES["LIF-006-a"].steps if s.op == "query"]
+    assert states == ["committed", "expired"]
+
+
+@pytest.mark.rule("TX-001", "TX-004", "TX-007")
+def test_refused_transmits_are_expected_refusals():
+    for cid in ("TX-001-a", "TX-004-b", "TX-007-b", "TX-007-c"):
+        last = CASES[cid].steps[-1].expected
+        assert last["ok"] is False and last["error"]["code"] == "BAD_REQUEST", cid
+
+
+@pytest.mark.rule("TRC-042", "GEN-002")
+def test_scenario_oracle_agrees_with_the_trace_labels():
+    """The scenario cases' expected verdicts are the outcome classes the
+    traces' ground-truth labels allow (spec/traces.md TRC-030..TRC-042)."""
+    kinds: Counter[str] = Counter()
+    for cid, fault, _density, _n, frames, _env in scenario_traces():
+        steps = CASES[cid].steps
+        assert len(steps) == len(frames)
+        for (_t, _frame, label), step in zip(frames, steps):
+            kinds[label.kind] += 1
+            assert step.expected["verdict"] in label.outcomes, (cid, label, step.expected)
+    assert {"genuine", "spoof", "replay", "reorder"} <= set(kinds)
+
+
+def test_coverage_lists_uncovered_rules_and_no_unknown_ones():
+    cov = coverage()
+    assert cov["unknown"] == []
+    assert "ABL-001" in cov["uncovered"]  # the authentication-disabled baseline has no case
+    station = [r for r in cov["uncovered"] if r.split("-")[0] in ("RCV", "RLV", "SEQ", "LIF", "DEG", "BEL", "TX")]
+    assert station == [], f"receive/transmit rules without a case: {station}"
+    assert cov["rules"]["RPL-001"]["cases"][:1] == ["RPL-001-a"]

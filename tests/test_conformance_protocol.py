@@ -1,0 +1,101 @@
+"""The IUT adapter protocol (spec/iut-protocol.md): message validation,
+framing, and the reference IUT's answers to good and bad requests."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from conformance.iut import ReferenceIut
+from conformance.protocol import (
+    PROTOCOL_VERSION,
+    ProtocolError,
+    b64decode,
+    decode_line,
+    encode_line,
+    validate_request,
+    validate_response,
+)
+
+
+@pytest.mark.rule("IUT-001")
+def test_a_line_is_one_json_object_and_round_trips():
+    msg = {"id": 1, "op": "hello", "version": PROTOCOL_VERSION}
+    line = encode_line(msg)
+    assert line.endswith(b"\n") and line.count(b"\n") == 1
+    assert decode_line(line) == msg
+    for bad in (b"\n", b"{not json}\n", b"\xff\xfe\n"):
+        with pytest.raises(ProtocolError):
+            decode_line(bad)
+
+
+@pytest.mark.rule("IUT-003")
+@pytest.mark.parametrize(
+    "request_, fragment",
+    [
+        ([], "JSON object"),
+        ({"op": "hello", "version": "1.0"}, "request.id"),
+        ({"id": 1, "op": "dance"}, "unknown operation"),
+        ({"id": 1, "op": "rx", "time": 5}, "missing field 'frame'"),
+        ({"id": 1, "op": "rx", "time": "soon", "frame": ""}, "rx.time: expected an integer"),
+        ({"id": 1, "op": "query", "what": "weather", "time": 0}, "not one of"),
+        ({"id": 1, "op": "trigger", "time": 0, "action": "jump"}, "not one of"),
+    ],
+)
+def test_bad_requests_are_refused_with_the_field_named(request_, fragment):
+    with pytest.raises(ProtocolError) as info:
+        validate_request(request_)
+    assert fragment in str(info.value)
+
+
+@pytest.mark.rule("IUT-004")
+def test_base64_is_strict():
+    assert b64decode("AAE=") == b"\x00\x01"
+    for bad in ("AAE", "A*E=", 12):
+        with pytest.raises(ProtocolError):
+            b64decode(bad)  # type: ignore[arg-type]
+    with pytest.raises(ProtocolError, match="rx.frame"):
+        validate_request({"id": 1, "op": "rx", "time": 0, "frame": "not base64!"})
+
+
+@pytest.mark.rule("IUT-001", "IUT-003", "IUT-013")
+def test_responses_are_validated_against_their_request():
+    req = {"id": 7, "op": "rx", "time": 0, "frame": ""}
+    validate_response({"id": 7, "ok": True, "verdict": "REJECT", "reason": "INVALID_INPUT"}, req)
+    with pytest.raises(ProtocolError, match="does not answer"):
+        validate_response({"id": 8, "ok": True, "verdict": "REJECT", "reason": "X"}, req)
+    with pytest.raises(ProtocolError, match="verdict"):
+        validate_response({"id": 7, "ok": True, "verdict": "MAYBE", "reason": "X"}, req)
+    with pytest.raises(ProtocolError, match="missing field 'reason'"):
+        validate_response({"id": 7, "ok": True, "verdict": "ACCEPT"}, req)
+    with pytest.raises(ProtocolError, match="error"):
+        validate_response({"id": 7, "ok": False, "error": {"code": "OOPS"}}, req)
+    validate_response({"id": 7, "ok": False, "error": {"code": "UNSUPPORTED", "message": "no"}}, req)
+
+
+@pytest.mark.rule("IUT-010", "IUT-018")
+def test_reference_iut_hello_declares_version_and_capabilities_and_needs_configure():
+    iut = ReferenceIut()
+    hello = iut.handle({"id": 1, "op": "hello", "version": PROTOCOL_VERSION})
+    assert hello["ok"] and hello["version"] == PROTOCOL_VERSION
+    assert {"rx.beacon", "tx.beacon", "timers"} <= set(hello["capabilities"])
+    answer = iut.handle({"id": 2, "op": "rx", "time": 0, "frame": ""})
+    assert answer == {"id": 2, "ok": False, "error": {"code": "NOT_CONFIGURED", "message": "configure first"}}
+    bad = iut.handle({"id": 3, "op": "rx", "time": 0})
+    assert bad["error"]["code"] == "BAD_REQUEST" and "frame" in bad["error"]["message"]
+
+
+@pytest.mark.rule("IUT-012", "IUT-013")
+def test_reference_iut_rejects_unknown_parameters_and_classifies_garbage():
+    from conformance.cases import configure_for, catalog
+
+    case = catalog()[0]
+    iut = ReferenceIut()
+    fields = configure_for(case)
+    wrong = {**fields, "parameters": {**fields["parameters"], "warp_drive": 1}}
+    assert iut.handle({"id": 1, "op": "configure", **wrong})["error"]["code"] == "BAD_REQUEST"
+    assert iut.handle({"id": 2, "op": "configure", **fields})["ok"]
+    answer = iut.handle({"id": 3, "op": "rx", "time": fields["time"], "frame": "A4E="})  # 03 81: too short
+    assert answer["ok"] and answer["verdict"] == "REJECT" and answer["reason"] == "INVALID_INPUT"
+    json.dumps(answer)  # JSON-ready
