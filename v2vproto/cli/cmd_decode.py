@@ -393,7 +393,6 @@ class _TableWriter:
             reason = f"{e.get('reason')} [{e.get('rule')}]"
         else:
             reason = ""
-        style = _STYLE.get(d.status, "")
         self.rows.append(
             (
                 str(rec["frame"]),
@@ -405,29 +404,50 @@ class _TableWriter:
                 "-" if d.sequence is None else str(d.sequence),
                 _clock(gen_ns),
                 "-" if rec.get("ageMs") is None else f"{rec['ageMs']:.1f}",
-                f"[{style}]{d.status}[/]" if style else d.status,
-                escape(reason),
+                d.status,
+                reason,
             )
         )
         if len(self.rows) >= _TABLE_BATCH:
             self.flush()
 
     def flush(self) -> None:
-        from rich import box
-        from rich.table import Table
+        """Fixed-width lines (a rich Table per batch costs ~2 ms a row; this
+        is ~20x cheaper and streams the same)."""
+        import sys
 
-        if not self.rows and not self.header:
+        if not self.rows:
             return
-        table = Table(box=box.SIMPLE_HEAD if self.header else None, show_header=self.header, pad_edge=False, show_edge=False)
         cols = _fit_columns()
-        for i in cols:
-            name, width, justify = _COLUMNS[i]
-            table.add_column(name, width=width, justify=justify, no_wrap=name != "reason", overflow="fold" if name == "reason" else "ellipsis")  # type: ignore[arg-type]
+        lines: list[str] = []
+        if self.header:
+            lines.append("  ".join(_cell(_COLUMNS[i][0], i) for i in cols).rstrip())
+            lines.append("-" * _table_width(cols))
+            self.header = False
         for row in self.rows:
-            table.add_row(*(row[i] for i in cols))
-        _console(_table_width(cols)).print(table)
+            lines.append("  ".join(_cell(row[i], i) for i in cols).rstrip())
         self.rows.clear()
-        self.header = False
+        if out.is_terminal:
+            for line in lines:
+                out.print(_colour(line), highlight=False, markup=True)
+        else:
+            sys.stdout.write("\n".join(lines) + "\n")
+            sys.stdout.flush()
+
+
+def _cell(text: str, i: int) -> str:
+    _name, width, justify = _COLUMNS[i]
+    if len(text) > width and _name != "reason":
+        text = text[: width - 1] + "…"
+    return text.rjust(width) if justify == "right" else text.ljust(width)
+
+
+def _colour(line: str) -> str:
+    line = escape(line)
+    for status, style in _STYLE.items():
+        if f"  {status} " in line or line.endswith(f"  {status}"):
+            return line.replace(f"  {status}", f"  [{style}]{status}[/]", 1)
+    return line
 
 
 def _error_line(d: Any) -> str:
@@ -583,7 +603,7 @@ def run(args: argparse.Namespace) -> int:
 def _decode_all(args: argparse.Namespace, source: Any, keep: _Filter, trust: Any, now: int | None, annotator: Any) -> int:
     from ..decoding import FrameDecoder, SourceEnd, SourceError, Summary
 
-    decoder = FrameDecoder(trust=trust, type_name=args.type, deadline_ms=args.deadline_ms, now=now, want_value=args.json or args.verbose or source.format in ("hex", "raw"))
+    decoder = FrameDecoder(trust=trust, type_name=args.type, deadline_ms=args.deadline_ms, now=now, want_value=not args.summary and (args.json or args.verbose or source.format in ("hex", "raw")))
     summary = Summary(deadline_ms=args.deadline_ms, verifying=trust is not None)
     table = _TableWriter() if not (args.json or args.verbose or args.summary) else None
     records = skipped = failures = 0

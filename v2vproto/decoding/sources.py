@@ -6,8 +6,8 @@
 ``pcap``    magic a1b2c3d4 / d4c3b2a1 (µs) or a1b23c4d / 4d3cb2a1 (ns)
 ``pcapng``  a Section Header Block, 0a0d0d0a
 ``mcap``    89 4d 43 41 50 30 0d 0a (an MCAP file: a v2vproto trace)
-``hex``     text of hex digits, one frame per line (``#`` comment lines,
-            spaces, colons and a ``0x`` prefix allowed)
+``hex``     printable text whose first line (``#`` comment lines aside) is
+            hex digits: one frame per line (spaces, colons, ``0x`` allowed)
 ``raw``     anything else: the whole input is one frame
 ==========  =====================================================
 
@@ -47,6 +47,7 @@ _PCAP_MAGICS = (b"\xa1\xb2\xc3\xd4", b"\xd4\xc3\xb2\xa1", b"\xa1\xb2\x3c\x4d", b
 _PCAPNG_MAGIC = b"\x0a\x0d\x0d\x0a"
 _MCAP_MAGIC = b"\x89MCAP0\r\n"
 _HEX_LINE = re.compile(rb"^(0x)?[0-9a-fA-F:\s]*$")
+_TEXT = re.compile(rb"^[\x20-\x7e\t\r\n]*$")
 #: A raw input is one frame; anything larger cannot be one.
 MAX_RAW_FRAME = 1 << 20
 _DETECT_WINDOW = 1 << 16
@@ -103,8 +104,12 @@ def detect_format(head: bytes) -> str:
     text = head
     if len(head) == _DETECT_WINDOW:  # the window may cut the last line
         text = head[: head.rfind(b"\n") + 1] or head
+    if not _TEXT.match(text):
+        return "raw"
     lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith(b"#")]
-    if lines and all(_HEX_LINE.match(ln) for ln in lines):
+    # Text whose first frame line is hex digits: hex lines (a later bad line
+    # is that frame's error, not a reason to read the file as one raw frame).
+    if lines and _HEX_LINE.match(lines[0]) and any(c in b"0123456789abcdefABCDEF" for c in lines[0]):
         return "hex"
     return "raw"
 
