@@ -211,7 +211,9 @@ def test_annotate_writes_a_commented_copy_and_never_touches_the_input(trace, cap
     assert code == 2 and "the input is never modified" in err
     code, _, err = run(capsys, "decode", pcapng, "--annotate", out_file)
     assert code == 2 and "already exists" in err
-    assert run(capsys, "decode", pcapng, "--annotate", out_file, "--force")[0] == 0 or True
+    out_file.write_bytes(b"stale")
+    code, _, _ = run(capsys, "decode", pcapng, "--trust", "embedded", "--verdict", "accept,degrade", "--annotate", out_file, "--force")
+    assert code == 0 and len(list(read_capture(out_file))) == len(original)  # filters never drop records from OUT
     code, _, err = run(capsys, "decode", VECTOR, "--annotate", tmp_path / "x.pcapng")
     assert code == 2 and "not pcap or pcapng" in err and not (tmp_path / "x.pcapng").exists()
     assert hashlib.sha256(pcapng.read_bytes()).hexdigest() == before
