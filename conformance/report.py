@@ -63,7 +63,7 @@ def _evidence_text(r: Result) -> str:
         lines.append(f"rule violated: {', '.join(r.violated)}")
     for i, ex in enumerate(r.exchanges):
         lines.append(f"--- step {i} [{ex.role}] {ex.note} ({ex.outcome})")
-        lines.append(f"sent:     {json.dumps(ex.request)}")
+        lines.append(f"sent:     {_short_request(ex.request)}")
         if ex.expected is not None:
             lines.append(f"expected: {json.dumps(ex.expected)}")
         lines.append(f"received: {json.dumps(ex.observed)}")
@@ -74,6 +74,18 @@ def _evidence_text(r: Result) -> str:
     return "\n".join(lines)
 
 
+def _short_request(request: dict[str, Any]) -> str:
+    """A request for people: ``configure`` summarised (the JSON report has it whole)."""
+    if request.get("op") != "configure":
+        return json.dumps(request)
+    ident = request.get("identity", {})
+    return (
+        f'{{"op": "configure", "time": {request.get("time")}, trustAnchors: {len(request.get("trustAnchors", []))}, '
+        f'certificates: {len(request.get("certificates", []))}, identity: station {ident.get("stationId")}, '
+        f'parameters: {json.dumps(request.get("parameters", {}))}}}'
+    )
+
+
 def render_junit(run: RunResult) -> bytes:
     """JUnit XML: one ``<testsuite>`` per family inside ``<testsuites>``."""
     by_family: dict[str, list[Result]] = defaultdict(list)
@@ -81,7 +93,10 @@ def render_junit(run: RunResult) -> bytes:
         by_family[r.family].append(r)
     root = ET.Element("testsuites", name="v2vproto conformance", time=f"{run.duration:.3f}")
     totals = defaultdict(int)
-    for family, results in by_family.items():
+    import socket
+
+    host = socket.gethostname() or "localhost"
+    for index, (family, results) in enumerate(by_family.items()):
         counts = {
             "tests": len(results),
             "failures": sum(r.verdict is Verdict.FAIL for r in results),
@@ -96,6 +111,9 @@ def render_junit(run: RunResult) -> bytes:
             name=family,
             time=f"{sum(r.duration for r in results):.3f}",
             timestamp=time.strftime("%Y-%m-%dT%H:%M:%S", time.gmtime(run.started)),
+            hostname=host,
+            id=str(index),
+            package="conformance",
             **{k: str(v) for k, v in counts.items()},
         )
         props = ET.SubElement(suite, "properties")
@@ -103,18 +121,20 @@ def render_junit(run: RunResult) -> bytes:
         ET.SubElement(props, "property", name="strict", value=str(run.strict).lower())
         for r in results:
             case = ET.SubElement(suite, "testcase", name=r.case_id, classname=f"conformance.{family}", time=f"{r.duration:.3f}")
-            cprops = ET.SubElement(case, "properties")
-            for rule in r.rules:
-                ET.SubElement(cprops, "property", name="rule", value=rule)
-            ET.SubElement(cprops, "property", name="verdict", value=r.verdict.value)
             if r.verdict is Verdict.FAIL:
                 ET.SubElement(case, "failure", message=r.message, type="FAIL").text = _evidence_text(r)
             elif r.verdict in (Verdict.ERROR, Verdict.INCONCLUSIVE):
                 ET.SubElement(case, "error", message=r.message, type=r.verdict.value).text = _evidence_text(r)
             elif r.verdict is Verdict.UNSUPPORTED:
                 ET.SubElement(case, "skipped", message=r.message)
-            elif r.verdict is Verdict.NON_STRICT:
-                ET.SubElement(case, "system-out").text = _evidence_text(r)
+            # the verdict and the rules checked, for every case (JUnit has no
+            # place for more than pass / failure / error / skipped)
+            note = f"verdict: {r.verdict.value}\nrules: {', '.join(r.rules)}\n{r.description}"
+            if r.verdict is Verdict.NON_STRICT:
+                note += "\n" + _evidence_text(r)
+            ET.SubElement(case, "system-out").text = note
+        ET.SubElement(suite, "system-out")
+        ET.SubElement(suite, "system-err")
     for k in ("tests", "failures", "errors", "skipped"):
         root.set(k, str(totals[k]))
     ET.indent(root)
