@@ -6,9 +6,10 @@ decoder either returns a value or raises the codec's typed
 :class:`v2vproto.codec.DecodeError` [ENC-002, ENC-003] -- no other exception
 escapes, no call runs past the hard timeout.  A value that does decode is a
 valid one: it encodes again -- unless it holds an unknown extension value,
-which asn1tools decodes to ``None`` (ENUMERATED) or ``(None, None)``
-(CHOICE) and which therefore cannot be encoded again; that behaviour is
-reported to the codec owner and accepted here only in that exact form.  For
+which the application codec refuses [ENC-007] but the security codec's
+asn1tools path still decodes to ``None`` (ENUMERATED) or ``(None, None)``
+(CHOICE), and which therefore cannot be encoded again; that form alone is
+accepted here.  For
 the application codec the generated UPER
 fast path must agree with the asn1tools reference on every input (same
 value, or both errors).

@@ -139,3 +139,28 @@ def test_unknown_type_is_a_typed_error():
         codec.application().decode("NoSuchType", b"\x00")
     with pytest.raises(codec.EncodeError):
         codec.application().encode("NoSuchType", 1)
+
+
+@pytest.mark.rule("ENC-007")
+def test_unknown_extension_alternative_is_a_decode_error():
+    # 01: version 1; then V2vMessage's extension bit set, a normally-small
+    # choice index 0 (not defined in version 1) and an empty open type.
+    with pytest.raises(codec.DecodeError) as info:
+        codec.decode_pdu(bytes.fromhex("01800100"))
+    assert info.value.rule == "ENC-007" and info.value.path == "V2vPdu.message"
+
+
+@pytest.mark.rule("ENC-007")
+def test_unknown_extension_enumeration_is_a_decode_error():
+    # Lifecycle: extension bit set, then a normally-small index 0 for a value
+    # after the marker, which version 1 does not define.
+    with pytest.raises(codec.DecodeError) as info:
+        codec.application().decode("Lifecycle", bytes([0b1000_0000]))
+    assert info.value.rule == "ENC-007"
+
+
+def test_only_null_free_modules_read_a_bare_none_as_an_unknown_enumeration():
+    from v2vproto.codec import _has_null
+
+    assert not _has_null(tuple(codec.application()._files))
+    assert _has_null(tuple(codec.security()._files))  # CertificateId none NULL

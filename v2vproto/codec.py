@@ -222,12 +222,22 @@ class Codec:
         if not data:
             raise DecodeError("empty input", type_name=type_name, rule="ENC-002")
         try:
-            return _decode_with_length(self.spec, self._codec, type_name, data)
+            value, length = _decode_with_length(self.spec, self._codec, type_name, data)
         except CodecError:
             raise
         except Exception as exc:
             path, reason = _split_asn1tools_error(exc, type_name)
             raise DecodeError(reason, type_name=type_name, path=path, rule="ENC-002") from None
+        unknown = _unknown_extension(value, type_name, enumerations=not _has_null(tuple(self._files)))
+        if unknown is not None:
+            raise DecodeError(
+                "an extension value this implementation does not know (a CHOICE alternative or "
+                "ENUMERATED value added after version 1) cannot be represented",
+                type_name=type_name,
+                path=unknown,
+                rule="ENC-007",
+            )
+        return value, length
 
     # -- JSON (X.697 JER) ------------------------------------------------------
 
@@ -286,6 +296,37 @@ def _decode_with_length(spec: Any, codec: str, type_name: str, data: bytes) -> t
     return value, length
 
 
+def _unknown_extension(value: Any, path: str, *, enumerations: bool) -> str | None:
+    """The path of the first unknown extension value in ``value``, or None.
+
+    asn1tools decodes a CHOICE alternative or an ENUMERATED value from beyond
+    the extension marker that the module does not define to ``(None, None)``
+    or ``None`` [ENC-007].  ``None`` is also NULL's value, so bare ``None`` is
+    flagged only for module sets without a NULL type (``enumerations=True``,
+    as for the application module).  Only the asn1tools
+    path needs this walk: the fast path falls back on any extension bit.
+    """
+    if value is None:
+        return path if enumerations else None
+    if isinstance(value, tuple):
+        if len(value) == 2 and value[0] is None:
+            return path
+        if len(value) == 2 and isinstance(value[0], str):
+            return _unknown_extension(value[1], f"{path}.{value[0]}", enumerations=enumerations)
+        return None
+    if isinstance(value, dict):
+        for key, member in value.items():
+            found = _unknown_extension(member, f"{path}.{key}", enumerations=enumerations)
+            if found is not None:
+                return found
+    elif isinstance(value, list):
+        for i, member in enumerate(value):
+            found = _unknown_extension(member, f"{path}[{i}]", enumerations=enumerations)
+            if found is not None:
+                return found
+    return None
+
+
 def _fix_named_bit_defaults(compiled_spec: Any) -> None:
     """Work around an asn1tools bug: a DEFAULT given as named bits of a
     fixed-size BIT STRING (1609.2's ``eeType EndEntityType DEFAULT {app}``,
@@ -319,6 +360,13 @@ def _fix_named_bit_defaults(compiled_spec: Any) -> None:
                 stack.extend(attr.values())
             elif hasattr(attr, "__dict__") and type(attr).__module__.startswith("asn1tools"):
                 stack.append(attr)
+
+
+@cache
+def _has_null(files: tuple[str, ...]) -> bool:
+    """Does any type of these modules use NULL (whose value is None)?"""
+    text = json.dumps(asn1tools.parse_files(list(files)), default=str)
+    return '"type": "NULL"' in text
 
 
 @cache
