@@ -313,7 +313,7 @@ def test_radiotap_pcapng_with_a_pki_directory(pki, tmp_path, capsys):
     assert jsonl(out)[0]["link"]["encapsulation"] == "radiotap/802.11/snap"
 
 
-@pytest.mark.rule("DEC-001", "DEC-003", "DEC-013")
+@pytest.mark.rule("DEC-001", "DEC-003", "DEC-010", "DEC-013")
 def test_hex_lines_and_raw_bytes(pki, tmp_path, capsys):
     frames = FrameFactory(pki)
     signed = frames.beacon(1003, at=T0, seq=9)
