@@ -168,14 +168,18 @@ def run_cases(
         capabilities=list(hello.get("capabilities") or []),
         strict=strict,
     )
+    failed_starts = 0 if started else 1
     try:
         for case in cases:
-            if not started:
+            # an IUT that cannot be started twice running is not retried for every case
+            if not started and failed_starts < 2:
                 try:
                     iut.restart()
                     started = True
+                    failed_starts = 0
                 except IutFailure as exc:
                     start_error = str(exc)
+                    failed_starts += 1
             if not started:
                 result = Result(case.id, case.family, case.rules, case.description, Verdict.ERROR, f"IUT did not start: {start_error}", stderr=iut.stderr_tail())
             else:

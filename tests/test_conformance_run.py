@@ -130,12 +130,16 @@ MISBEHAVING = textwrap.dedent(
     iut = ReferenceIut()
     for line in sys.stdin:
         req = json.loads(line)
+        if mode == "slow" and req["op"] == "rx":
+            time.sleep(0.3)
         if req["op"] == "rx" and req["frame"] == FRAME:
             if mode == "crash":
                 sys.stderr.write("boom: simulated crash\\n"); sys.stderr.flush()
                 sys.exit(3)
             if mode == "hang":
                 time.sleep(60)
+            if mode == "slow":
+                pass
             if mode == "garbage":
                 sys.stdout.write("this is not json\\n"); sys.stdout.flush(); continue
         sys.stdout.write(json.dumps(iut.handle(req)) + "\\n"); sys.stdout.flush()
@@ -162,6 +166,20 @@ def test_a_crashing_hanging_or_garbling_iut_gets_error_and_is_restarted(tmp_path
     if mode == "crash":
         assert "boom: simulated crash" in err.stderr and "exit status 3" in err.message
     assert not iut.pid  # the last process was shut down
+
+
+@pytest.mark.rule("IUT-006")
+def test_the_per_case_timeout_bounds_a_slow_iut(tmp_path):
+    cases = select_cases(catalog(), ["RPL-004-a", "SEC-030-a"])  # 9 frames, then 1
+    script = tmp_path / "slow_iut.py"
+    script.write_text("FRAME = None\n" + MISBEHAVING)
+    iut = ProcessIut([sys.executable, str(script), "slow"], request_timeout=5.0, cwd=str(ROOT), env=env())
+    run = run_cases(cases, iut, configure=configure_for, tx_checker=tx_checker, case_timeout=1.0)
+    by_id = {r.case_id: r for r in run.results}
+    slow, quick = by_id["RPL-004-a"], by_id["SEC-030-a"]
+    assert slow.verdict is Verdict.ERROR and "timeout" in slow.message
+    assert slow.duration < 2.5
+    assert quick.verdict is Verdict.PASS
 
 
 def test_a_missing_iut_command_is_error_not_traceback():
