@@ -374,3 +374,69 @@ def test_usage_errors(capsys, tmp_path):
     ]:
         code, _, err = run(capsys, *argv)
         assert code == 2 and fragment in err and "Traceback" not in err, argv
+
+
+# -- streaming and progress (DEC-004, DEC-032) ------------------------------------------
+
+
+def _repeat_capture(source: Path, target: Path, times: int) -> int:
+    """A pcapng made of ``source``'s records repeated ``times`` times."""
+    from v2vproto.capture import WsmRecord
+
+    records = [r for r in read_capture(source) if isinstance(r, WsmRecord)]
+    n = 0
+    with CaptureWriter(target) as writer:
+        for k in range(times):
+            for r in records:
+                writer.write_wsm(r.wsm, r.meta.timestamp_ns + k * 10_000 * MS_NS)
+                n += 1
+    return n
+
+
+@pytest.mark.rule("DEC-004")
+def test_decoding_memory_does_not_grow_with_the_number_of_frames(trace, tmp_path, capsys):
+    import gc
+    import tracemalloc
+
+    _, pcapng = trace
+    small, large = tmp_path / "small.pcapng", tmp_path / "large.pcapng"
+    n_small = _repeat_capture(pcapng, small, 1)
+    n_large = _repeat_capture(pcapng, large, 8)
+    assert n_large == 8 * n_small and n_small > 100
+
+    def peak(path: Path) -> int:
+        main(["decode", str(small), "--summary", "--json"])  # warm caches and imports
+        capsys.readouterr()
+        gc.collect()
+        tracemalloc.start()
+        try:
+            code = main(["decode", str(path), "--summary", "--json"])
+            return tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+            capsys.readouterr()
+            assert code in (0, 1)
+
+    p_small, p_large = peak(small), peak(large)
+    # eight times the frames, well under twice the memory: per-sender state only
+    assert p_large < 2 * p_small + 512 * 1024, (p_small, p_large)
+
+
+@pytest.mark.rule("DEC-032")
+def test_progress_goes_to_a_terminal_stderr_only_and_never_to_stdout(trace, capsys, monkeypatch):
+    from rich.console import Console
+
+    from v2vproto.cli import cmd_decode
+
+    _, pcapng = trace
+    # Not a terminal (as under pytest): no progress at all, stdout pure JSON.
+    code, out, err = run(capsys, "decode", pcapng, "--json")
+    assert "decoding" not in err
+    assert all(json.loads(line) for line in out.splitlines())
+    # A terminal stderr: the progress bar is drawn there, stdout stays pure JSON.
+    screen = io.StringIO()
+    monkeypatch.setattr(cmd_decode, "err", Console(file=screen, force_terminal=True, width=100))
+    code2, out2, _ = run(capsys, "decode", pcapng, "--json")
+    assert code2 == code
+    assert "decoding" in screen.getvalue()
+    assert out2 == out

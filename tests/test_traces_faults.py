@@ -109,3 +109,49 @@ def test_fault_spec_parsing() -> None:
         parse_fault_spec("spoof=lots")
     with pytest.raises(ValueError):
         FaultConfig(rates={"spoof": 0.7, "replay": 0.7})
+
+
+@pytest.mark.rule("TRC-032")
+def test_genuine_beacons_are_expected_accept_or_degrade_and_get_it(mixed: Path) -> None:
+    from v2vproto.station import ReferenceStation, StationConfig
+    from v2vproto.traces.mcap_io import read_metadata, unix_ns_to_time64
+    from v2vproto.traces.replay import trust_store_for
+
+    meta, _, _ = read_metadata(mixed)
+    leaps = int(meta["timeBase"]["leapSeconds"])
+    genuine = [item for item in iter_trace(mixed) if item.label is not None and item.label.kind == "genuine"]
+    beacons = [item for item in genuine if item.label.message == "beacon"]
+    assert beacons and all(item.label.outcomes == ("ACCEPT", "DEGRADE") for item in beacons)
+    coordination = [item for item in genuine if item.label.message == "coordination"]
+    assert coordination and all(set(item.label.outcomes) == {"ACCEPT", "DEGRADE", "REJECT"} for item in coordination)
+    # The station, run over every frame as replay does, gives genuine beacons no REJECT.
+    station = ReferenceStation(StationConfig(), trust_store_for(meta))
+    rejected = 0
+    for item in iter_trace(mixed):
+        verdict = station.receive(item.frame, unix_ns_to_time64(item.rx_ns, leaps))
+        if item.label is not None and item.label.kind == "genuine" and item.label.message == "beacon":
+            rejected += verdict.outcome.value == "REJECT"
+    assert rejected <= len(beacons) * 0.01
+
+
+@pytest.mark.rule("TRC-005")
+def test_replay_rebuilds_the_pki_from_the_trace_and_refuses_a_wrong_root(mixed: Path) -> None:
+    import copy
+
+    from v2vproto.traces.mcap_io import TraceError, read_metadata
+    from v2vproto.traces.replay import trust_store_for
+
+    meta, _, _ = read_metadata(mixed)
+    store = trust_store_for(meta)
+    assert [a.coer.hex() for a in store.anchors] == [meta["pki"]["root"]]
+    # the root as anchor, the authorization CA and every aircraft's ticket cached
+    assert len(store) == 2 + len(meta["pki"]["stationIds"])
+    wrong = copy.deepcopy(meta)
+    wrong["pki"]["seed"] = wrong["pki"]["seed"] + "-other"
+    with pytest.raises(TraceError) as info:
+        trust_store_for(wrong)
+    assert info.value.rule == "TRC-005"
+    incomplete = copy.deepcopy(meta)
+    del incomplete["pki"]["stationIds"]
+    with pytest.raises(TraceError):
+        trust_store_for(incomplete)

@@ -18,6 +18,7 @@ from rich.console import Console
 
 __all__ = [
     "CliError",
+    "progress_bar",
     "ExitCode",
     "emit_json",
     "err",
@@ -47,6 +48,21 @@ class CliError(Exception):
     def __init__(self, message: str, code: ExitCode = ExitCode.USAGE) -> None:
         super().__init__(message)
         self.code = code
+
+
+def progress_bar(*columns: Any, **kwargs: Any) -> Any:
+    """A rich progress bar drawn on stderr (:data:`err`) and cleared at the end.
+
+    It never captures standard output or standard error: rich's default of
+    redirecting them into the live display would send a command's JSON or
+    table to the terminal's stderr, not to where the user piped stdout.
+    Commands draw it only when stderr is a terminal.
+    """
+    from rich.progress import Progress
+
+    kwargs.setdefault("console", err)
+    kwargs.setdefault("transient", True)
+    return Progress(*columns, redirect_stdout=False, redirect_stderr=False, **kwargs)
 
 
 def read_input(path: str) -> bytes:

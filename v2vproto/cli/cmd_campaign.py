@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ._common import CliError, ExitCode, emit_json, err, out
+from ._common import CliError, ExitCode, emit_json, err, out, progress_bar
 
 HELP = "run parameter sweeps (campaigns) and report them with confidence intervals"
 
@@ -205,12 +205,9 @@ def run_run(args: argparse.Namespace) -> int:
             + (f" ({'; '.join(notes)})" if notes else "")
         )
         if err.is_terminal and summary.cells > summary.skipped:
-            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+            from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
 
-            progress = Progress(
-                TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
-                console=err, transient=True,
-            )
+            progress = progress_bar(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
             progress.start()
             task_id = progress.add_task("running", total=summary.cells - summary.skipped)
 

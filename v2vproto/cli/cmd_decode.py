@@ -17,7 +17,7 @@ from typing import Any
 
 from rich.markup import escape
 
-from ._common import CliError, ExitCode, emit_json, err, out
+from ._common import CliError, ExitCode, emit_json, err, out, progress_bar
 
 HELP = "decode captures, traces or frames: a table, the decoded tree, JSON, a summary"
 
@@ -528,9 +528,9 @@ def _progress(source: Any) -> Iterator[Callable[[], None]]:
     if not err.is_terminal:
         yield lambda: None
         return
-    from rich.progress import BarColumn, DownloadColumn, Progress, TextColumn, TimeRemainingColumn
+    from rich.progress import BarColumn, DownloadColumn, TextColumn, TimeRemainingColumn
 
-    with Progress(TextColumn("decoding"), BarColumn(), DownloadColumn(), TimeRemainingColumn(), console=err, transient=True) as prog:
+    with progress_bar(TextColumn("decoding"), BarColumn(), DownloadColumn(), TimeRemainingColumn(), console=err) as prog:
         task = prog.add_task("decoding", total=source.size)
         last = [0.0]
 

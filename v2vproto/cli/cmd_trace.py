@@ -14,7 +14,7 @@ from typing import Any, Callable
 from rich.markup import escape
 from rich.table import Table
 
-from ._common import CliError, ExitCode, emit_json, err, open_output, out
+from ._common import CliError, ExitCode, emit_json, err, open_output, out, progress_bar
 
 HELP = "generate, inspect, replay and convert scenario traces (MCAP)"
 
@@ -147,9 +147,9 @@ def _progress(description: str, total: float | None) -> Iterator[Callable[[float
     if not err.is_terminal:
         yield lambda done, tot=None: None
         return
-    from rich.progress import BarColumn, Progress, TaskProgressColumn, TextColumn, TimeRemainingColumn
+    from rich.progress import BarColumn, TaskProgressColumn, TextColumn, TimeRemainingColumn
 
-    with Progress(TextColumn("{task.description}"), BarColumn(), TaskProgressColumn(), TimeRemainingColumn(), console=err, transient=True) as prog:
+    with progress_bar(TextColumn("{task.description}"), BarColumn(), TaskProgressColumn(), TimeRemainingColumn()) as prog:
         task = prog.add_task(description, total=total)
 
         def update(done: float, tot: float | None = None) -> None:
