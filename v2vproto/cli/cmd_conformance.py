@@ -131,8 +131,13 @@ def run_run(args: argparse.Namespace) -> int:
         raise CliError("--timeout and --request-timeout must be positive")
     if args.workers < 0:
         raise CliError("--workers must be >= 0")
+    from pathlib import Path
+
+    # refuse to overwrite before spending time on the catalog and the run
+    for path in (args.junit, args.json_file, args.html):
+        if path and path != "-" and Path(path).exists() and not args.force:
+            raise CliError(f"{path}: already exists (use --force to overwrite)")
     cases = _cases(args)
-    # refuse to overwrite before spending time on the run
     outputs = {}
     for name, path in (("junit", args.junit), ("json", args.json_file), ("html", args.html)):
         if path:
