@@ -73,12 +73,11 @@ def test_codec_uper_open_type_decode() -> None:
     assert codec.decode("Ext", codec.encode("Ext", value)) == value
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="asn1tools UPER encodes a PDU of no bits (NULL) as no octets; X.691 11.1 requires one zero "
-    "octet, and Codec.decode rejects empty input (the fast path gets this right)",
-)
+@pytest.mark.rule("ENC-003")
 def test_codec_uper_empty_pdu_without_fast_path() -> None:
+    # asn1tools UPER encodes a PDU of no bits (NULL) as no octets; X.691 11.1
+    # requires one zero octet, which the codec now writes (fixed; was an xfail).
     codec = Codec((KNOWN,), "uper", "T")
     codec.fast = False
     assert codec.encode("Nothing", None) == b"\x00"
+    assert codec.decode("Nothing", b"\x00") is None

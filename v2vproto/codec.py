@@ -181,7 +181,9 @@ class Codec:
                     pass
         self._check_type(type_name, EncodeError)
         try:
-            return bytes(self.spec.encode(type_name, value, check_types=True, check_constraints=True))
+            data = bytes(self.spec.encode(type_name, value, check_types=True, check_constraints=True))
+            # X.691 11.1: a PDU of no bits is one zero octet (asn1tools gives none)
+            return data if data or self._codec != "uper" else b"\x00"
         except Exception as exc:  # asn1tools raises a zoo; all become one type
             path, reason = _split_asn1tools_error(exc, type_name)
             if path == type_name:
