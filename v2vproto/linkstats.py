@@ -20,9 +20,9 @@ per stream, so memory grows with the number of senders, never with the
 number of frames.  :meth:`LinkStats.totals` turns it into
 :class:`LinkTotals`, whose fields are sums and a histogram (they merge) and
 whose properties are the figures.  ``v2v decode --summary`` computes its
-figures here; the arithmetic is the one :mod:`v2vproto.traces.replay` uses,
-so both report the same numbers for the same frames (checked by
-``tests/test_decode_summary.py``).
+figures here, and so does :mod:`v2vproto.traces.replay`, so both report
+the same numbers for the same frames (``tests/test_decode_captures.py``
+checks it end to end).
 
 Times: ``rx_ns`` / ``tx_ns`` are integer nanoseconds (any common epoch);
 ``now`` and generation times are Time64 microseconds.
@@ -165,14 +165,7 @@ class LinkStats:
         decoded when nothing verifies): ``stream`` is (receiver, sender),
         ``now`` the receive time and ``generation_time`` the envelope's, both
         Time64 µs [DEC-022]."""
-        st = self._seqs.get(stream)
-        if st is None:
-            self._seqs[stream] = _Seq(sequence, sequence, 1)
-        else:
-            delta = (sequence - (st.last % _SEQ_SPACE)) % _SEQ_SPACE
-            if delta < _SEQ_SPACE // 2:
-                st.last += delta
-            st.count += 1
+        self.beacon_sequence(stream, sequence)
         gen = now if generation_time is None else generation_time
         ag = self._ages.get(stream)
         if ag is None:

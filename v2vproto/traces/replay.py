@@ -30,6 +30,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..linkstats import DEFAULT_DEADLINE_MS, LinkStats, LinkTotals
 from ..reasons import Outcome
 from ..security import TrustStore
 from ..security.pki import build_pki
@@ -37,23 +38,6 @@ from .labels import Label
 from .mcap_io import TraceError, iter_trace, read_metadata, unix_ns_to_time64
 
 __all__ = ["ReplayResult", "replay_trace", "trust_store_for"]
-
-DEFAULT_DEADLINE_MS = 250
-
-
-@dataclass
-class _SeqState:
-    first: int
-    last: int  # unwrapped
-    count: int
-
-
-@dataclass
-class _AgeState:
-    first_rx: int
-    last_rx: int
-    freshest: int
-    integral: float  # µs²
 
 
 @dataclass
@@ -73,17 +57,15 @@ class ReplayResult:
     bad_accepts_by_label: Counter[str] = field(default_factory=Counter)
     genuine: int = 0
     genuine_rejected: int = 0
-    latency_hist_ms: Counter[int] = field(default_factory=Counter)
-    deadline_misses: int = 0
-    seq_received: int = 0
-    seq_expected: int = 0
-    senders: int = 0
-    sender_prr_sum: float = 0.0
+    #: latency of genuine frames, PRR from sequence gaps and information age of
+    #: accepted beacons: the arithmetic ``v2v decode --summary`` shares
+    link: LinkTotals = field(default_factory=LinkTotals)
     truth_in_range: int = 0
     truth_delivered: int = 0
-    age_integral_us2: float = 0.0
-    age_duration_us: int = 0
     traces: int = 0
+
+    def __post_init__(self) -> None:
+        self.link.deadline_ms = self.deadline_ms
 
     # -- merging -------------------------------------------------------------------
 
@@ -93,34 +75,22 @@ class ReplayResult:
             raise ValueError("cannot merge replays with different authentication or deadline")
         for name in (
             "frames", "invalid", "invalid_rejected", "bad_accepts", "genuine", "genuine_rejected",
-            "deadline_misses", "seq_received", "seq_expected", "senders", "sender_prr_sum",
-            "truth_in_range", "truth_delivered", "age_integral_us2", "age_duration_us", "traces",
+            "truth_in_range", "truth_delivered", "traces",
         ):  # fmt: skip
             setattr(self, name, getattr(self, name) + getattr(other, name))
-        for name in ("by_outcome", "by_reason", "expected_match", "expected_total", "bad_accepts_by_label", "latency_hist_ms"):
+        for name in ("by_outcome", "by_reason", "expected_match", "expected_total", "bad_accepts_by_label"):
             getattr(self, name).update(getattr(other, name))
+        self.link.merge(other.link)
         return self
 
     # -- figures -----------------------------------------------------------------------
 
     def latency_quantile_ms(self, q: float) -> float | None:
-        total = sum(self.latency_hist_ms.values())
-        if total == 0:
-            return None
-        target = q * total
-        acc = 0
-        for ms in sorted(self.latency_hist_ms):
-            acc += self.latency_hist_ms[ms]
-            if acc >= target:
-                return float(ms + 1)  # upper edge of the 1 ms bin
-        return float(max(self.latency_hist_ms) + 1)
+        return self.link.latency_quantile_ms(q)
 
     @property
     def mean_latency_ms(self) -> float | None:
-        total = sum(self.latency_hist_ms.values())
-        if total == 0:
-            return None
-        return sum((ms + 0.5) * n for ms, n in self.latency_hist_ms.items()) / total
+        return self.link.mean_latency_ms
 
     @property
     def prr(self) -> float | None:
@@ -130,16 +100,15 @@ class ReplayResult:
     @property
     def prr_sequence(self) -> float | None:
         """PRR from sequence gaps of accepted beacons (what a receiver can measure)."""
-        return self.seq_received / self.seq_expected if self.seq_expected else None
+        return self.link.prr_sequence
 
     @property
     def deadline_miss_rate(self) -> float | None:
-        total = sum(self.latency_hist_ms.values())
-        return self.deadline_misses / total if total else None
+        return self.link.deadline_miss_rate
 
     @property
     def information_age_ms(self) -> float | None:
-        return self.age_integral_us2 / self.age_duration_us / 1000 if self.age_duration_us else None
+        return self.link.information_age_ms
 
     def table(self) -> list[dict[str, Any]]:
         """One row per label: counts per outcome, top reasons, expectation matches."""
@@ -172,18 +141,7 @@ class ReplayResult:
             "genuineRejected": self.genuine_rejected,
             "expectedMatch": sum(self.expected_match.values()),
             "expectedTotal": sum(self.expected_total.values()),
-            "link": {
-                "prr": r(self.prr),
-                "prrSequence": r(self.prr_sequence),
-                "meanSenderPrr": r(self.sender_prr_sum / self.senders if self.senders else None),
-                "latencyMeanMs": r(self.mean_latency_ms, 2),
-                "latencyP50Ms": self.latency_quantile_ms(0.5),
-                "latencyP95Ms": self.latency_quantile_ms(0.95),
-                "latencyP99Ms": self.latency_quantile_ms(0.99),
-                "deadlineMs": self.deadline_ms,
-                "deadlineMissRate": r(self.deadline_miss_rate),
-                "informationAgeMs": r(self.information_age_ms, 2),
-            },
+            "link": {"prr": r(self.prr), **self.link.figures()},
         }
 
 
@@ -261,9 +219,7 @@ def replay_trace(
     leaps = int(meta["timeBase"]["leapSeconds"])
     total = sum(n for topic, n in stats.get("perChannel", {}).items() if topic.endswith("/frames"))
     res = ReplayResult(authenticate=authenticate, deadline_ms=deadline_ms, traces=1 if part == 0 else 0)
-    seqs: dict[tuple[int, int], _SeqState] = {}
-    ages: dict[tuple[int, int], _AgeState] = {}
-    deadline_us = deadline_ms * 1000
+    link = LinkStats(deadline_ms)
     reject = Outcome.REJECT
     for item in iter_trace(path):
         station = stations.get(item.receiver)
@@ -295,41 +251,12 @@ def replay_trace(
                 res.genuine += 1
                 if verdict.outcome is reject:
                     res.genuine_rejected += 1
-                lat_us = (item.rx_ns - item.tx_ns) // 1000
-                res.latency_hist_ms[lat_us // 1000] += 1
-                if lat_us > deadline_us:
-                    res.deadline_misses += 1
+                link.latency(item.rx_ns, item.tx_ns)
         if verdict.outcome is not reject and verdict.kind == "beacon" and verdict.sender is not None:
-            sk = (item.receiver, verdict.sender)
-            seq = verdict.sequence or 0
-            st = seqs.get(sk)
-            if st is None:
-                seqs[sk] = _SeqState(seq, seq, 1)
-            else:
-                delta = (seq - (st.last % 65536)) % 65536
-                if delta < 32768:
-                    st.last += delta
-                st.count += 1
-            gen = verdict.generation_time or now
-            ag = ages.get(sk)
-            if ag is None:
-                ages[sk] = _AgeState(now, now, gen, 0.0)
-            else:
-                a0, a1 = ag.last_rx - ag.freshest, now - ag.freshest
-                ag.integral += (a1 * a1 - a0 * a0) / 2
-                ag.last_rx = now
-                ag.freshest = max(ag.freshest, gen)
+            link.beacon((item.receiver, verdict.sender), verdict.sequence or 0, verdict.generation_time, now)
         if progress is not None and res.frames % 2000 == 0:
             progress(res.frames, total)
-    for st in seqs.values():
-        expected = st.last - st.first + 1
-        res.seq_received += min(st.count, expected)
-        res.seq_expected += expected
-        res.senders += 1
-        res.sender_prr_sum += min(st.count, expected) / expected
-    for ag in ages.values():
-        res.age_integral_us2 += ag.integral
-        res.age_duration_us += ag.last_rx - ag.first_rx
+    res.link = link.totals()
     if summary is not None and part == 0:
         res.truth_in_range = sum(int(v) for v in summary.get("inRange", {}).values())
         res.truth_delivered = sum(int(v) for v in summary.get("deliveredInRange", {}).values())
