@@ -18,10 +18,14 @@ from fuzz.targets import CORPUS, decode_targets
 from v2vproto.codec import DecodeError
 
 
+#: Corpus folders replayed elsewhere (``station``: fuzz/test_station_corpus.py).
+NOT_DECODERS = {"station"}
+
+
 def _files() -> list:
     targets = decode_targets()
     out = []
-    for folder in sorted(p for p in CORPUS.iterdir() if p.is_dir()):
+    for folder in sorted(p for p in CORPUS.iterdir() if p.is_dir() and p.name not in NOT_DECODERS):
         for path in sorted(folder.iterdir()):
             if path.name.startswith("."):
                 continue
