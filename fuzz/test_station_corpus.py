@@ -63,3 +63,19 @@ def test_station_corpus_case(path: Path) -> None:
     assert case["steps"][-1]["expect"] == PREFIXES[prefix], f"{path.name}: the last step must expect {PREFIXES[prefix]}"
     for i, (step, v) in enumerate(zip(case["steps"], replay(case))):
         assert matches(step["expect"], v.outcome), f"step {i}: expected {step['expect']}, got {v.outcome.value} {v.reason.name} [{v.rule}] {v.detail}"
+
+
+def test_the_atheris_station_harness_runs_its_seeds_without_atheris(tmp_path: Path) -> None:
+    """fuzz/atheris_station.py's input format and invariant, on its own seeds
+    (atheris itself is not needed: ``test_one_input`` is plain Python)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("atheris_station", Path(__file__).with_name("atheris_station.py"))
+    harness = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
+    spec.loader.exec_module(harness)  # type: ignore[union-attr]
+    harness._write_seeds(tmp_path)
+    seeds = sorted(tmp_path.iterdir())
+    assert len(seeds) >= 12
+    for path in seeds[:24]:
+        harness.test_one_input(path.read_bytes())
+    assert harness.session(harness.encode_session(b"\x03", authenticate=False, primed=True, offset_ms=-5)) == (False, True, -5000, b"\x03")
