@@ -21,6 +21,8 @@ answers (spec/iut-protocol.md).
   list   the cases (a dry run: nothing is started)
   run    run them against an IUT adapter, started as a command (--iut) or
          already listening on TCP (--iut-tcp)
+  fuzz   send it mutated and adversarial frames; report accepted invalid
+         frames, missed expiries, crashes and hangs, with reproducers
 
 Case IDs are <RULE>-<letter>, the rule being the one the case is mainly
 about (e.g. RPL-001-a); -k selects by ID, glob, family or rule ID.
@@ -78,6 +80,33 @@ def register(sub: argparse._SubParsersAction) -> None:
     rp.add_argument("--workers", type=int, default=0, metavar="N", help="IUT processes running cases side by side; 0 = all cores (default) with --iut, always 1 with --iut-tcp")
     rp.add_argument("--show-passed", action="store_true", help="list passed cases in the summary too")
     rp.set_defaults(func=run_run)
+
+    fp = csub.add_parser("fuzz", help="fuzz an IUT with mutated and adversarial frames", epilog=FUZZ_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ftarget = fp.add_mutually_exclusive_group(required=True)
+    ftarget.add_argument("--iut", metavar="CMD", help="the adapter command, e.g. \"v2v iut\"")
+    ftarget.add_argument("--iut-tcp", metavar="HOST:PORT", help="connect to an adapter already listening on TCP")
+    fp.add_argument("--out", metavar="DIR", default="conformance-fuzz", help="where reproducers go (default ./conformance-fuzz; written only for findings)")
+    fp.add_argument("--seed", type=int, default=0, help="scenario seed (default 0): the same seed, the same frames")
+    fp.add_argument("--count", type=int, default=500, metavar="N", help="scenarios to run (default 500)")
+    fp.add_argument("--time-budget", type=float, default=None, metavar="S", help="stop after S seconds even if --count is not reached")
+    fp.add_argument("--request-timeout", type=float, default=5.0, metavar="S", help="per-request timeout in seconds; no answer is a hang (default 5)")
+    fp.add_argument("--json", action="store_true", help="the report as JSON on standard output (the summary goes to standard error)")
+    fp.set_defaults(func=run_fuzz)
+
+
+FUZZ_EPILOG = """\
+examples:
+  v2v conformance fuzz --iut "v2v iut"                         expect no findings
+  v2v conformance fuzz --iut "v2v iut --fault no-signature-check" --out findings/
+  v2v conformance fuzz --iut "python my_adapter.py" --seed 7 --count 5000 --time-budget 600 --json
+
+Every scenario (reset, configure, a few rx / tick steps) also runs through the
+in-process reference oracle; a finding is an rx the oracle REJECTs and the IUT
+accepts, a tick where the IUT misses an expiry the oracle reports, a crash, a
+hang or a protocol violation.  Each is saved as a JSON reproducer in --out.
+
+exit status: 0 with no findings, 1 with findings, 2 on bad usage.
+"""
 
 
 def _selection(p: argparse.ArgumentParser) -> None:
@@ -195,3 +224,33 @@ def run_run(args: argparse.Namespace) -> int:
         if fh is not sys.stdout.buffer:
             fh.close()
     return ExitCode.OK if run.ok else ExitCode.FAILURE
+
+
+def run_fuzz(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from conformance.adapter import IutFailure, ProcessIut, TcpIut, parse_hostport
+    from conformance.fuzz import fuzz_iut, summary_lines
+
+    if args.count < 1 or args.request_timeout <= 0 or (args.time_budget is not None and args.time_budget <= 0):
+        raise CliError("--count, --request-timeout and --time-budget must be positive")
+    try:
+        if args.iut is not None:
+            iut: Any = ProcessIut(args.iut, request_timeout=args.request_timeout)
+        else:
+            host, port = parse_hostport(args.iut_tcp)
+            iut = TcpIut(host, port, request_timeout=args.request_timeout)
+    except ValueError as exc:
+        raise CliError(f"{'--iut' if args.iut is not None else '--iut-tcp'}: {exc}") from None
+    try:
+        report = fuzz_iut(iut, seed=args.seed, count=args.count, time_budget=args.time_budget, out_dir=Path(args.out))
+    except IutFailure as exc:
+        raise CliError(f"the IUT cannot be (re)started: {exc}") from None
+    finally:
+        iut.shutdown()
+    console = err if args.json else out
+    for line in summary_lines(report):
+        console.print(escape(line), highlight=False)
+    if args.json:
+        emit_json(report.as_json())
+    return ExitCode.OK if report.ok else ExitCode.FAILURE

@@ -1,0 +1,567 @@
+"""``v2v conformance fuzz``: mutated and adversarial frames sent to an IUT
+through the adapter protocol (spec/iut-protocol.md, [IUT-030]..[IUT-033]).
+
+Where ``v2v conformance run`` replays fixed cases, the fuzzer makes up
+*scenarios* from a seed: each is ``reset``, ``configure`` (the suite's
+environment, :mod:`conformance.cases.env`) and a few ``rx`` / ``tick``
+steps.  Every step also goes to a fresh in-process reference oracle
+(:class:`conformance.iut.ReferenceIut`) fed exactly the same requests, and
+the IUT's answer is judged against the oracle's:
+
+* **accepted-invalid** -- the oracle REJECTs the frame, the IUT ACCEPTs or
+  DEGRADEs it;
+* **missed-expiry** -- on ``tick``, the oracle expires a transaction (a
+  commitment whose window ended, a proposal that timed out) that the IUT
+  does not: it would go on acting on a commitment no longer in force;
+* **crash** -- the adapter exits or closes its stream, or answers an ``rx``
+  with the error code ``INTERNAL``;
+* **hang** -- no answer within the request timeout;
+* **protocol** -- an answer that breaks the adapter protocol (or an error
+  code other than ``UNSUPPORTED`` for a well-formed request).
+
+A scenario stops at its first finding, or as soon as the IUT's verdict class
+differs from the oracle's the other way (the IUT rejects what the oracle
+accepts: a *divergence*, counted but not a finding -- the IUT's state then
+differs and ``v2v conformance run`` is the tool for that); the adapter is
+restarted after a crash, hang or protocol finding.  Each finding is saved as
+a JSON reproducer: the configure request, the steps sent (frames in base64,
+times), the oracle's and the IUT's answers.  The same seed gives the same
+scenarios, frames and reproducers.
+
+Scenario kinds (:data:`KINDS`): byte mutations of valid frames (bit flips,
+truncation, extension, length-ish octets, insertions, deletions, splices of
+two frames, each inside one region: payload, header, signer, signature),
+replays, future-dated and stale frames, expired / not yet valid / untrusted
+signers, functions the signer's SSP does not grant, a header component
+outside the signed octets, COMMITs from outsiders, steps of expired
+commitments and sequence numbers across the wrap-around.  Transmit-side
+deviations are outside what the fuzzer sends (``v2v conformance run`` checks
+those).
+"""
+
+from __future__ import annotations
+
+import json
+import random
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+from v2vproto import codec
+from v2vproto.security import _oer
+from v2vproto.security.crypto import sign_1609
+from v2vproto.security.envelope import parse_envelope
+
+from .adapter import Iut, IutCrashed, IutFailure, IutTimeout
+from .cases.env import BAD_SSP_ID, EXPIRED_ID, FUTURE_ID, IUT_ID, MS, NO_FUNCTION_ID, OPERATOR, PEER, PEER2, T0, Environment, environment
+from .iut import ReferenceIut, config_parameters
+from .protocol import b64encode
+
+__all__ = ["FINDING_KINDS", "KINDS", "Finding", "FuzzReport", "Scenario", "fuzz_iut", "scenarios"]
+
+FINDING_KINDS = ("accepted-invalid", "missed-expiry", "crash", "hang", "protocol")
+#: Reproducers kept per (finding kind, scenario kind, oracle reason); the rest are counted.
+KEEP_PER_SIGNATURE = 3
+
+
+@dataclass
+class Step:
+    op: str  # "rx" | "tick"
+    time: int
+    frame: bytes | None = None
+    note: str = ""
+
+    def request(self) -> dict[str, Any]:
+        if self.op == "rx":
+            assert self.frame is not None
+            return {"op": "rx", "time": self.time, "frame": b64encode(self.frame)}
+        return {"op": "tick", "time": self.time}
+
+
+@dataclass
+class Scenario:
+    index: int
+    kind: str
+    steps: list[Step]
+    requires: tuple[str, ...] = ("rx.beacon",)
+
+
+@dataclass
+class Finding:
+    kind: str
+    scenario: int
+    scenario_kind: str
+    step: int
+    detail: str
+    oracle: dict[str, Any] | None
+    answer: dict[str, Any] | None
+    reproducer: str | None = None
+
+    def as_json(self) -> dict[str, Any]:
+        return {
+            "kind": self.kind,
+            "scenario": self.scenario,
+            "scenarioKind": self.scenario_kind,
+            "step": self.step,
+            "detail": self.detail,
+            "oracle": self.oracle,
+            "answer": self.answer,
+            "reproducer": self.reproducer,
+        }
+
+
+@dataclass
+class FuzzReport:
+    iut: str
+    seed: int
+    scenarios: int = 0
+    requests: int = 0
+    seconds: float = 0.0
+    stopped_by_budget: bool = False
+    findings: list[Finding] = field(default_factory=list)
+    divergences: int = 0
+    unsupported: int = 0
+    restarts: int = 0
+    by_kind: Counter = field(default_factory=Counter)  # scenario kinds run
+
+    @property
+    def ok(self) -> bool:
+        return not self.findings
+
+    def counts(self) -> dict[str, int]:
+        return dict(Counter(f.kind for f in self.findings))
+
+    def as_json(self) -> dict[str, Any]:
+        return {
+            "iut": self.iut,
+            "seed": self.seed,
+            "scenarios": self.scenarios,
+            "requests": self.requests,
+            "seconds": round(self.seconds, 3),
+            "stoppedByTimeBudget": self.stopped_by_budget,
+            "findings": [f.as_json() for f in self.findings],
+            "counts": self.counts(),
+            "divergences": self.divergences,
+            "unsupported": self.unsupported,
+            "restarts": self.restarts,
+            "scenarioKinds": dict(sorted(self.by_kind.items())),
+            "ok": self.ok,
+        }
+
+
+# -- frames ------------------------------------------------------------------------------
+
+_SENDERS = (OPERATOR, PEER, PEER2)
+
+
+def _signer(rng: random.Random, sender: int) -> str:
+    # 1004's ticket is not known in advance: only a certificate signer resolves [SEC-031]
+    return "certificate" if sender == PEER2 or rng.random() < 0.3 else "digest"
+
+
+def _beacon(env: Environment, rng: random.Random, t: int, sender: int | None = None, seq: int | None = None, **kw: Any) -> bytes:
+    sender = rng.choice(_SENDERS) if sender is None else sender
+    seq = rng.randrange(65536) if seq is None else seq
+    return env.beacon(sender, t, seq, signer=kw.pop("signer", None) or _signer(rng, sender), **kw)
+
+
+def _propose(env: Environment, rng: random.Random, t: int, sender: int = OPERATOR, seq: int = 1, txid: int | None = None, **kw: Any) -> bytes:
+    txid = rng.randrange(1 << 32) if txid is None else txid
+    return env.coordination("propose", sender, t, seq, txid=txid, signer=kw.pop("signer", None) or _signer(rng, sender), **kw)
+
+
+def _regions(frame: bytes) -> list[tuple[int, int]]:
+    """[lo, hi) of payload, header, signer, signature (and the whole frame)."""
+    out = [(0, len(frame))]
+    try:
+        sf = parse_envelope(frame)
+    except Exception:  # noqa: BLE001 - a frame that does not parse has one region
+        return out
+    tbs = frame.find(sf.tbs_octets)
+    pay = frame.find(sf.payload, max(tbs, 0))
+    if tbs < 0 or pay < 0:
+        return out
+    sig = len(frame) - 65
+    for lo, hi in ((pay, pay + len(sf.payload)), (pay + len(sf.payload), tbs + len(sf.tbs_octets)), (tbs + len(sf.tbs_octets), sig), (sig, len(frame))):
+        if hi > lo:
+            out.append((lo, hi))
+    return out
+
+
+_LENGTHISH = (0x00, 0x01, 0x02, 0x7F, 0x80, 0x81, 0x82, 0x83, 0xFE, 0xFF)
+
+
+def mutate(rng: random.Random, frame: bytes, other: bytes) -> tuple[bytes, list[str]]:
+    """One to three region-targeted byte mutations, sometimes after a splice."""
+    regions = _regions(frame)
+    buf = bytearray(frame)
+    how = []
+
+    def at() -> int:
+        lo, hi = rng.choice(regions)
+        return min(rng.randrange(lo, hi), max(len(buf) - 1, 0))
+
+    if rng.random() < 0.2:
+        cut, o_lo = at(), rng.choice(_regions(other))[0]
+        buf = buf[:cut] + other[o_lo:]
+        how.append(f"splice@{cut}+other[{o_lo}:]")
+    for _ in range(rng.randint(1, 3)):
+        op = rng.choice(("flip", "flip", "flip", "truncate", "append", "lengthish", "insert", "delete"))
+        if op == "append":
+            extra = bytes(rng.randrange(256) for _ in range(rng.randint(1, 8)))
+            buf.extend(extra)
+            how.append(f"append {extra.hex()}")
+            continue
+        if not buf:
+            continue
+        i = at()
+        if op == "flip":
+            bit = rng.randrange(8)
+            buf[i] ^= 0x80 >> bit
+            how.append(f"flip {i}.{bit}")
+        elif op == "truncate":
+            del buf[i:]
+            how.append(f"truncate {i}")
+        elif op == "lengthish":
+            buf[i] = rng.choice(_LENGTHISH)
+            how.append(f"set {i}={buf[i]:02x}")
+        elif op == "insert":
+            buf.insert(i, rng.choice(_LENGTHISH))
+            how.append(f"insert {i}")
+        else:
+            del buf[i]
+            how.append(f"delete {i}")
+    return bytes(buf), how
+
+
+def _header_outside_signature(env: Environment, t: int, seq: int) -> bytes:
+    """A beacon whose headerInfo carries p2pcdLearningRequest that the
+    signature does not cover: signed over the tbsData *without* it, sent
+    with it.  Only a verifier that re-encodes the parsed header (instead of
+    using the octets received [SEC-011]) accepts it."""
+    cred = env.credentials[OPERATOR]
+    payload = codec.encode_pdu(env.beacon_value(OPERATOR, t, seq))
+    body = {"payload": {"data": {"protocolVersion": 3, "content": ("unsecuredData", payload)}}, "headerInfo": {"psid": env.main.psid, "generationTime": t}}
+    signed = _oer.encode("ToBeSignedData", body)
+    body["headerInfo"]["p2pcdLearningRequest"] = b"\x0a\x0b\x0c"
+    sent = _oer.encode("ToBeSignedData", body)
+    r, s = sign_1609(cred.private_key, signed, cred.certificate.coer)
+    return b"\x03\x81\x00" + sent + b"\x80" + cred.hashed_id8 + b"\x80\x80" + r + s
+
+
+# -- scenario kinds ---------------------------------------------------------------------
+
+Builder = Callable[[Environment, random.Random, int], tuple[list[Step], tuple[str, ...]]]
+RX_B = ("rx.beacon",)
+RX_C = ("rx.coordination",)
+
+
+def _k_mutant(env: Environment, rng: random.Random, t: int) -> tuple[list[Step], tuple[str, ...]]:
+    coord = rng.random() < 0.4
+    frame = _propose(env, rng, t, sender=rng.choice((OPERATOR, PEER))) if coord else _beacon(env, rng, t)
+    other = _beacon(env, rng, t) if rng.random() < 0.5 else _propose(env, rng, t)
+    mutated, how = mutate(rng, frame, other)
+    return [Step("rx", t + rng.randrange(0, 200) * MS, mutated, "valid frame, " + ", ".join(how))], RX_C if coord else RX_B
+
+
+def _k_garbage(env: Environment, rng: random.Random, t: int) -> tuple[list[Step], tuple[str, ...]]:
+    n = rng.choice((0, 1, 3, 16, 64, 200))
+    head = rng.choice((b"", b"\x03\x81\x00", b"\x03\x81\x00\x01\x03\x80"))
+    return [Step("rx", t, head + bytes(rng.randrange(256) for _ in range(n)), f"{len(head)} header octets + {n} random")], RX_B
+
+
+def _k_replay(env: Environment, rng: random.Random, t: int) -> tuple[list[Step], tuple[str, ...]]:
+    coord = rng.random() < 0.3
+    frame = _propose(env, rng, t) if coord else _beacon(env, rng, t)
+    later = t + rng.choice((0, 10, 50, 500, 1500)) * MS
+    return [Step("rx", t, frame, "valid frame"), Step("rx", later, frame, f"the same frame {(later - t) // MS} ms later")], RX_C if coord else RX_B
+
+
+def _k_future(env: Environment, rng: random.Random, t: int) -> tuple[list[Step], tuple[str, ...]]:
+    ahead = rng.choice((150, 200, 500, 1000, 3000, 4900, 20000))
+    return [Step("rx", t, _beacon(env, rng, t + ahead * MS), f"generated {ahead} ms in the future")], RX_B
+
+
+def _k_stale(env: Environment, rng: random.Random, t: int) -> tuple[list[Step], tuple[str, ...]]:
+    age = rng.choice((1100, 1500, 3000, 10000, 60000))
+    coord = rng.random() < 0.3
+    if coord:
+        gen = t - age * MS
+        frame = _propose(env, rng, gen, not_before=gen, validity_ms=age + 5000)
+    else:
+        frame = _beacon(env, rng, t - age * MS, validityMs=60000)
+    return [Step("rx", t, frame, f"generated {age} ms ago")], RX_C if coord else RX_B
+
+
+def _k_bad_signer(env: Environment, rng: random.Random, t: int) -> tuple[list[Step], tuple[str, ...]]:
+    which = rng.choice(("expired", "not-yet-valid", "untrusted"))
+    if which == "untrusted":
+        value = env.beacon_value(OPERATOR, t, rng.randrange(65536))
+        frame = env.sign(value, OPERATOR, t, signer=rng.choice(("digest", "certificate")), rogue=True)
+    else:
+        sid = EXPIRED_ID if which == "expired" else FUTURE_ID
+        frame = env.beacon(sid, t, rng.randrange(65536), signer=rng.choice(("digest", "certificate")))
+    return [Step("rx", t, frame, f"beacon from an {which} signer")], RX_B
+
+
+def _k_ssp(env: Environment, rng: random.Random, t: int) -> tuple[list[Step], tuple[str, ...]]:
+    sender, function = rng.choice(((PEER, "priority"), (PEER, "contingency"), (NO_FUNCTION_ID, "yieldPass"), (BAD_SSP_ID, "yieldPass")))
+    frame = env.coordination("propose", sender, t, 1, function=function, participants=(sender, IUT_ID), txid=rng.randrange(1 << 32))
+    return [Step("rx", t, frame, f"PROPOSE of {function} by {sender}, whose SSP does not grant it")], RX_C
+
+
+def _k_unsigned_header(env: Environment, rng: random.Random, t: int) -> tuple[list[Step], tuple[str, ...]]:
+    return [Step("rx", t, _header_outside_signature(env, t, rng.randrange(65536)), "header component outside the signed octets")], RX_B
+
+
+def _k_outsider(env: Environment, rng: random.Random, t: int) -> tuple[list[Step], tuple[str, ...]]:
+    txid = rng.randrange(1 << 32)
+    parts = (OPERATOR, IUT_ID)
+    p = env.coordination("propose", OPERATOR, t, 1, txid=txid, participants=parts)
+    lifecycle = rng.choice(("commit", "abort"))
+    c = env.coordination(lifecycle, PEER, t + 100 * MS, 1, initiator=OPERATOR, txid=txid, participants=(*parts, PEER))
+    return [Step("rx", t, p, "PROPOSE (1002, 1001)"), Step("rx", t + 100 * MS, c, f"{lifecycle.upper()} by 1003, not a participant, claiming to be one")], RX_C
+
+
+def _k_expired_commitment(env: Environment, rng: random.Random, t: int) -> tuple[list[Step], tuple[str, ...]]:
+    txid = rng.randrange(1 << 32)
+    parts = (OPERATOR, PEER)
+    window = rng.choice((400, 800))
+    p = env.coordination("propose", OPERATOR, t, 1, txid=txid, participants=parts, validity_ms=window, not_before=t)
+    c = env.coordination("commit", PEER, t + 100 * MS, 1, initiator=OPERATOR, txid=txid, participants=parts, validity_ms=window, not_before=t)
+    end = t + (window + 1) * MS
+    late = end + rng.choice((0, 50)) * MS
+    step = rng.choice(("clear", "abort"))
+    # generated inside the window, delivered after its end (as late as a frame may be)
+    g = t + (window - 50) * MS
+    x = env.coordination(step, OPERATOR, g, 2, initiator=OPERATOR, txid=txid, participants=parts, validity_ms=window, not_before=t)
+    steps = [Step("rx", t, p, "PROPOSE"), Step("rx", t + 100 * MS, c, "COMMIT: committed"), Step("tick", end, note="the window ends")]
+    steps.append(Step("rx", late, x, f"{step.upper()} generated inside the window, heard after it ended"))
+    return steps, (*RX_C, "timers")
+
+
+def _k_sequence_wrap(env: Environment, rng: random.Random, t: int) -> tuple[list[Step], tuple[str, ...]]:
+    first, second = rng.choice(((0, 65535), (1, 40000), (10, 32778)))
+    p1 = env.coordination("propose", OPERATOR, t, first, txid=1, participants=(OPERATOR, IUT_ID))
+    p2 = env.coordination("propose", OPERATOR, t + 100 * MS, second, txid=2, participants=(OPERATOR, IUT_ID))
+    return [Step("rx", t, p1, f"PROPOSE seq {first}"), Step("rx", t + 100 * MS, p2, f"PROPOSE seq {second}: before {first} in serial order")], RX_C
+
+
+#: name -> (weight, builder)
+KINDS: dict[str, tuple[int, Builder]] = {
+    "mutant": (12, _k_mutant),
+    "garbage": (2, _k_garbage),
+    "replay": (3, _k_replay),
+    "future": (2, _k_future),
+    "stale": (2, _k_stale),
+    "bad-signer": (2, _k_bad_signer),
+    "ssp": (2, _k_ssp),
+    "unsigned-header": (1, _k_unsigned_header),
+    "outsider": (2, _k_outsider),
+    "expired-commitment": (2, _k_expired_commitment),
+    "sequence-wrap": (2, _k_sequence_wrap),
+}
+
+
+def scenarios(seed: int, count: int | None = None) -> Any:
+    """The scenarios of ``seed`` (an endless generator when ``count`` is None)."""
+    env = environment()
+    rng = random.Random(seed)
+    names = list(KINDS)
+    weights = [KINDS[n][0] for n in names]
+    i = 0
+    while count is None or i < count:
+        kind = rng.choices(names, weights)[0]
+        # every scenario starts at the suite's time origin, a little later each time
+        t = T0 + rng.randrange(0, 1000) * MS
+        steps, requires = KINDS[kind][1](env, rng, t)
+        yield Scenario(i, kind, steps, requires)
+        i += 1
+
+
+# -- running ------------------------------------------------------------------------------
+
+
+class _Oracle:
+    def __init__(self) -> None:
+        self.iut = ReferenceIut()
+        self.n = 0
+
+    def ask(self, request: dict[str, Any]) -> dict[str, Any]:
+        self.n += 1
+        answer = self.iut.handle({"id": self.n, **request})
+        answer.pop("id", None)
+        return answer
+
+
+def _configure() -> dict[str, Any]:
+    return environment().configure(config_parameters())
+
+
+def fuzz_iut(
+    iut: Iut,
+    *,
+    seed: int = 0,
+    count: int = 300,
+    time_budget: float | None = None,
+    out_dir: Path | None = None,
+    on_scenario: Callable[[Scenario, Finding | None], None] | None = None,
+) -> FuzzReport:
+    """Run ``count`` scenarios of ``seed`` (or until ``time_budget`` seconds
+    have passed) against ``iut``; write reproducers to ``out_dir``."""
+    report = FuzzReport(iut.description, seed)
+    configure = _configure()
+    kept: Counter = Counter()
+    start = time.monotonic()
+    if iut.hello is None:
+        iut.start()
+    for sc in scenarios(seed, count):
+        if time_budget is not None and time.monotonic() - start > time_budget:
+            report.stopped_by_budget = True
+            break
+        report.scenarios += 1
+        report.by_kind[sc.kind] += 1
+        if not set(sc.requires) <= iut.capabilities:
+            report.unsupported += 1
+            continue
+        finding = _run_scenario(iut, sc, configure, report)
+        if finding is not None:
+            signature = (finding.kind, sc.kind, (finding.oracle or {}).get("reason"))
+            kept[signature] += 1
+            if out_dir is not None and kept[signature] <= KEEP_PER_SIGNATURE:
+                finding.reproducer = str(_save(out_dir, report, sc, finding, configure))
+            report.findings.append(finding)
+            if finding.kind != "accepted-invalid":
+                try:
+                    iut.restart()
+                    report.restarts += 1
+                except IutFailure:
+                    report.seconds = time.monotonic() - start
+                    raise
+        if on_scenario is not None:
+            on_scenario(sc, finding)
+    report.seconds = time.monotonic() - start
+    return report
+
+
+def _run_scenario(iut: Iut, sc: Scenario, configure: dict[str, Any], report: FuzzReport) -> Finding | None:
+    oracle = _Oracle()
+    sc_answers: list[tuple[dict[str, Any], dict[str, Any] | None]] = []
+    sc.answers = sc_answers  # type: ignore[attr-defined]  (kept for the reproducer)
+
+    def send(i: int, request: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any] | Finding]:
+        expected = oracle.ask(request)
+        report.requests += 1
+        try:
+            answer = iut.request(request["op"], **{k: v for k, v in request.items() if k != "op"})
+        except IutTimeout as exc:
+            sc_answers.append((expected, None))
+            return expected, Finding("hang", sc.index, sc.kind, i, str(exc), expected, None)
+        except IutCrashed as exc:
+            sc_answers.append((expected, None))
+            tail = iut.stderr_tail()
+            return expected, Finding("crash", sc.index, sc.kind, i, str(exc) + (f"\n{tail}" if tail else ""), expected, None)
+        except IutFailure as exc:
+            sc_answers.append((expected, None))
+            return expected, Finding("protocol", sc.index, sc.kind, i, f"{exc} [{exc.rule}]", expected, None)
+        answer = {k: v for k, v in answer.items() if k != "id"}
+        sc_answers.append((expected, answer))
+        return expected, answer
+
+    for i, request in enumerate(({"op": "reset"}, {"op": "configure", **configure})):
+        expected, answer = send(-2 + i, request)
+        if isinstance(answer, Finding):
+            return answer
+        if not answer["ok"]:
+            return Finding("protocol", sc.index, sc.kind, -2 + i, f"{request['op']} refused: {answer['error']}", expected, answer)
+    for i, step in enumerate(sc.steps):
+        expected, answer = send(i, step.request())
+        if isinstance(answer, Finding):
+            return answer
+        if not answer["ok"]:
+            code = answer["error"]["code"]
+            if code == "UNSUPPORTED":
+                report.unsupported += 1
+                return None
+            kind = "crash" if code == "INTERNAL" else "protocol"
+            return Finding(kind, sc.index, sc.kind, i, f"{step.op} answered {code}: {answer['error'].get('message', '')}", expected, answer)
+        if step.op == "tick":
+            def txs(a: dict[str, Any]) -> set[tuple[Any, Any]]:
+                return {(e.get("initiator"), e.get("transactionId")) for e in a.get("expired", []) if isinstance(e, dict) and e.get("kind") == "transaction"}
+
+            missed = txs(expected) - txs(answer)
+            if missed:
+                detail = f"{step.note}: the oracle expires {sorted(missed)}, the IUT does not"
+                return Finding("missed-expiry", sc.index, sc.kind, i, detail, expected, answer)
+            continue
+        ours, theirs = expected["verdict"], answer["verdict"]
+        if ours == "REJECT" and theirs != "REJECT":
+            detail = f"{step.note}: the oracle says REJECT {expected['reason']} [{expected.get('rule')}], the IUT {theirs} {answer.get('reason')}"
+            return Finding("accepted-invalid", sc.index, sc.kind, i, detail, expected, answer)
+        if ours != "REJECT" and theirs == "REJECT":
+            report.divergences += 1
+            return None
+    return None
+
+
+def _save(out_dir: Path, report: FuzzReport, sc: Scenario, finding: Finding, configure: dict[str, Any]) -> Path:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / f"{len(report.findings) + 1:04d}-{finding.kind}-{sc.kind}-s{sc.index}.json"
+    answers = getattr(sc, "answers", [])
+    setup = answers[:2]
+    steps = []
+    for i, step in enumerate(sc.steps):
+        if i + 2 >= len(answers):
+            break
+        expected, answer = answers[i + 2]
+        steps.append({**step.request(), "note": step.note, "oracle": expected, "answer": answer})
+    body = {
+        "finding": finding.as_json() | {"reproducer": None},
+        "iut": report.iut,
+        "seed": report.seed,
+        "scenario": {"index": sc.index, "kind": sc.kind, "requires": list(sc.requires)},
+        "requests": [{"op": "reset"}, {"op": "configure", **configure}] + [{k: v for k, v in s.items() if k not in ("note", "oracle", "answer")} for s in steps],
+        "setup": [{"oracle": e, "answer": a} for e, a in setup],
+        "steps": steps,
+    }
+    path.write_text(json.dumps(body, indent=1) + "\n", encoding="utf-8")
+    return path
+
+
+def replay_reproducer(path: Path, iut: Iut) -> list[dict[str, Any]]:
+    """Send a reproducer's requests to ``iut`` again; returns the answers
+    (without ``id``)."""
+    body = json.loads(Path(path).read_text(encoding="utf-8"))
+    if iut.hello is None:
+        iut.start()
+    answers = []
+    for request in body["requests"]:
+        answer = iut.request(request["op"], **{k: v for k, v in request.items() if k != "op"})
+        answers.append({k: v for k, v in answer.items() if k != "id"})
+    return answers
+
+
+def summary_lines(report: FuzzReport) -> list[str]:
+    """A short human summary of a run."""
+    lines = [
+        f"{report.scenarios} scenarios, {report.requests} requests in {report.seconds:.1f} s against {report.iut} (seed {report.seed})"
+        + (" -- stopped by the time budget" if report.stopped_by_budget else "")
+    ]
+    if report.unsupported:
+        lines.append(f"{report.unsupported} scenarios not run: the IUT does not declare what they need")
+    if report.divergences:
+        lines.append(f"{report.divergences} scenarios where the IUT rejected what the oracle accepts (not findings; see v2v conformance run)")
+    if not report.findings:
+        lines.append("no findings")
+        return lines
+    counts = Counter((f.kind, f.scenario_kind) for f in report.findings)
+    lines.append(f"{len(report.findings)} findings:")
+    for (kind, sk), n in sorted(counts.items()):
+        example = next(f for f in report.findings if (f.kind, f.scenario_kind) == (kind, sk))
+        lines.append(f"  {kind:16s} {sk:20s} x{n:<4d} e.g. {example.detail.splitlines()[0][:150]}")
+    saved = [f.reproducer for f in report.findings if f.reproducer]
+    if saved:
+        lines.append(f"{len(saved)} reproducers in {Path(saved[0]).parent} (at most {KEEP_PER_SIGNATURE} per kind, scenario kind and oracle reason)")
+    return lines

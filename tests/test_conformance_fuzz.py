@@ -1,0 +1,131 @@
+"""``v2v conformance fuzz`` (conformance/fuzz.py): every faulty IUT that
+accepts invalid frames is found, the reference IUT yields nothing, crashes
+and hangs are reported with reproducers that replay [IUT-030]..[IUT-033]."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from conformance import faulty
+from conformance.adapter import LocalIut, ProcessIut
+from conformance.fuzz import KINDS, fuzz_iut, replay_reproducer, scenarios
+from conformance.iut import ReferenceIut
+
+ROOT = Path(__file__).resolve().parent.parent
+#: Faults of the transmit side: the fuzzer only sends frames, so it cannot see them.
+TRANSMIT_ONLY = {"beacon-sequence-stuck", "always-digest"}
+#: What the fuzzer must report for each receive-side fault.
+EXPECTED = {name: "accepted-invalid" for name in faulty.FAULTS if name not in TRANSMIT_ONLY}
+EXPECTED["commitments-never-expire"] = "missed-expiry"  # every late frame is stale anyway [RLV-005]
+COUNT = 200
+
+
+@pytest.fixture(scope="module")
+def reference_report():
+    return fuzz_iut(LocalIut(ReferenceIut), seed=0, count=COUNT)
+
+
+@pytest.mark.rule("IUT-030", "IUT-031")
+def test_the_reference_iut_yields_no_finding(reference_report) -> None:
+    r = reference_report
+    assert r.findings == [] and r.divergences == 0 and r.unsupported == 0, r.as_json()
+    assert r.scenarios == COUNT and set(r.by_kind) == set(KINDS)  # every kind ran
+
+
+@pytest.mark.rule("IUT-030", "IUT-031")
+@pytest.mark.parametrize("fault", sorted(EXPECTED))
+def test_every_fault_that_accepts_invalid_frames_is_found(fault: str, tmp_path: Path) -> None:
+    report = fuzz_iut(LocalIut(faulty.FAULTS[fault].factory), seed=0, count=COUNT, out_dir=tmp_path)
+    kinds = {f.kind for f in report.findings}
+    assert EXPECTED[fault] in kinds, report.as_json()["counts"]
+    saved = sorted(tmp_path.glob("*.json"))
+    assert saved and len(saved) <= len(report.findings)
+    # a reproducer sent again to the same IUT gives the same answers
+    body = json.loads(saved[0].read_text())
+    assert [r["op"] for r in body["requests"]][:2] == ["reset", "configure"]
+    answers = replay_reproducer(saved[0], LocalIut(faulty.FAULTS[fault].factory))
+    assert [a for a in answers[2:] if "verdict" in a or "expired" in a] == [s["answer"] for s in body["steps"]]
+
+
+@pytest.mark.parametrize("fault", sorted(TRANSMIT_ONLY))
+def test_transmit_side_faults_are_outside_what_the_fuzzer_sees(fault: str) -> None:
+    report = fuzz_iut(LocalIut(faulty.FAULTS[fault].factory), seed=0, count=60)
+    assert report.findings == []
+
+
+def test_the_same_seed_makes_the_same_scenarios() -> None:
+    def frames(seed: int) -> list[str]:
+        return [s.frame.hex() if s.frame else f"tick {s.time}" for sc in scenarios(seed, 40) for s in sc.steps]
+
+    assert frames(3) == frames(3)
+    assert frames(3) != frames(4)
+
+
+_FLAKY_ADAPTER = textwrap.dedent(
+    """
+    import os, sys, time
+    sys.path.insert(0, {root!r})
+    from conformance.iut import ReferenceIut, serve_stdio
+
+    class Flaky(ReferenceIut):
+        def receive(self, station, frame, now):
+            if len(frame) < 4:
+                os._exit(3)          # dies on tiny frames
+            if len(frame) in range(16, 64):
+                time.sleep(30)       # hangs on mid-sized garbage
+            if frame[:1] == b"\\x00":
+                raise RuntimeError("boom")  # INTERNAL error answer
+            return super().receive(station, frame, now)
+
+    serve_stdio(Flaky)
+    """
+)
+
+
+@pytest.mark.slow
+@pytest.mark.rule("IUT-032")
+def test_crashes_hangs_and_internal_errors_are_findings_with_reproducers(tmp_path: Path) -> None:
+    script = tmp_path / "flaky.py"
+    script.write_text(_FLAKY_ADAPTER.format(root=str(ROOT)))
+    iut = ProcessIut([sys.executable, str(script)], request_timeout=0.5)
+    try:
+        seed = next(s for s in range(50) if sum(sc.kind == "garbage" for sc in scenarios(s, 60)) >= 6)
+        report = fuzz_iut(iut, seed=seed, count=60, out_dir=tmp_path / "out")
+    finally:
+        iut.shutdown()
+    kinds = {f.kind for f in report.findings}
+    assert {"crash", "hang"} <= kinds, report.as_json()["counts"]
+    assert report.restarts >= 2
+    crash = next(f for f in report.findings if f.kind == "crash" and f.reproducer)
+    body = json.loads(Path(crash.reproducer).read_text())
+    assert body["steps"][-1]["answer"] is None and body["steps"][-1]["op"] == "rx"
+    assert body["requests"][1]["op"] == "configure" and body["requests"][1]["trustAnchors"]
+
+
+def test_cli_reference_iut_exits_zero_and_faulty_one_exits_one(tmp_path: Path) -> None:
+    v2v = [sys.executable, "-m", "v2vproto"]
+    ok = subprocess.run([*v2v, "conformance", "fuzz", "--iut", f"{sys.executable} -m v2vproto iut", "--count", "40", "--json", "--out", str(tmp_path / "a")], capture_output=True, text=True, cwd=ROOT)
+    assert ok.returncode == 0, ok.stderr
+    assert json.loads(ok.stdout)["ok"] is True and not (tmp_path / "a").exists()
+    bad = subprocess.run(
+        [*v2v, "conformance", "fuzz", "--iut", f"{sys.executable} -m v2vproto iut --fault clock-tolerance-5s", "--count", "60", "--seed", "1", "--out", str(tmp_path / "b")],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
+    assert bad.returncode == 1, bad.stdout + bad.stderr
+    assert "accepted-invalid" in bad.stdout and "future" in bad.stdout
+    assert list((tmp_path / "b").glob("*-accepted-invalid-future-*.json"))
+
+
+def test_cli_time_budget_stops_the_run() -> None:
+    v2v = [sys.executable, "-m", "v2vproto"]
+    r = subprocess.run([*v2v, "conformance", "fuzz", "--iut", f"{sys.executable} -m v2vproto iut", "--count", "100000", "--time-budget", "1", "--json"], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    report = json.loads(r.stdout)
+    assert r.returncode == 0 and report["stoppedByTimeBudget"] and report["scenarios"] < 100000
