@@ -38,7 +38,7 @@ def test_the_reference_iut_yields_no_finding(reference_report) -> None:
     assert r.scenarios == COUNT and set(r.by_kind) == set(KINDS)  # every kind ran
 
 
-@pytest.mark.rule("IUT-030", "IUT-031")
+@pytest.mark.rule("IUT-030", "IUT-031", "IUT-032")
 @pytest.mark.parametrize("fault", sorted(EXPECTED))
 def test_every_fault_that_accepts_invalid_frames_is_found(fault: str, tmp_path: Path) -> None:
     report = fuzz_iut(LocalIut(faulty.FAULTS[fault].factory), seed=0, count=COUNT, out_dir=tmp_path)
@@ -59,6 +59,7 @@ def test_transmit_side_faults_are_outside_what_the_fuzzer_sees(fault: str) -> No
     assert report.findings == []
 
 
+@pytest.mark.rule("IUT-030")
 def test_the_same_seed_makes_the_same_scenarios() -> None:
     def frames(seed: int) -> list[str]:
         return [s.frame.hex() if s.frame else f"tick {s.time}" for sc in scenarios(seed, 40) for s in sc.steps]
@@ -108,6 +109,7 @@ def test_crashes_hangs_and_internal_errors_are_findings_with_reproducers(tmp_pat
     assert body["requests"][1]["op"] == "configure" and body["requests"][1]["trustAnchors"]
 
 
+@pytest.mark.rule("IUT-033")
 def test_cli_reference_iut_exits_zero_and_faulty_one_exits_one(tmp_path: Path) -> None:
     v2v = [sys.executable, "-m", "v2vproto"]
     ok = subprocess.run([*v2v, "conformance", "fuzz", "--iut", f"{sys.executable} -m v2vproto iut", "--count", "40", "--json", "--out", str(tmp_path / "a")], capture_output=True, text=True, cwd=ROOT)
@@ -124,6 +126,7 @@ def test_cli_reference_iut_exits_zero_and_faulty_one_exits_one(tmp_path: Path) -
     assert list((tmp_path / "b").glob("*-accepted-invalid-future-*.json"))
 
 
+@pytest.mark.rule("IUT-033")
 def test_cli_time_budget_stops_the_run() -> None:
     v2v = [sys.executable, "-m", "v2vproto"]
     r = subprocess.run([*v2v, "conformance", "fuzz", "--iut", f"{sys.executable} -m v2vproto iut", "--count", "100000", "--time-budget", "1", "--json"], capture_output=True, text=True, cwd=ROOT, timeout=120)
