@@ -107,7 +107,8 @@ def valid_frames(draw: Any, pki: BuiltPki | None = None) -> tuple[bytes, int]:
     f = factory(pki)
     sender = draw(st.sampled_from(SENDERS))
     at = T0 + draw(st.integers(0, 10_000)) * MS
-    now = at + draw(st.integers(0, _MAX_DELAY))
+    delay = draw(st.integers(0, _MAX_DELAY))
+    now = at + delay
     seq = draw(st.integers(0, 65535))
     signer = draw(st.sampled_from(["digest", "certificate"]))
     if draw(st.booleans()):
@@ -120,7 +121,8 @@ def valid_frames(draw: Any, pki: BuiltPki | None = None) -> tuple[bytes, int]:
         txid=draw(st.integers(0, 2**32 - 1)),
         at=at,
         seq=seq,
-        window=(at // MS, at // MS + draw(st.integers(1, 20_000))),
+        # the window must still be open when the frame is heard [RLV-005]
+        window=(at // MS, at // MS + draw(st.integers(delay // MS + 1, 20_000))),
         signer=signer,
     )
     return frame, now
