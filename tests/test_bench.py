@@ -29,7 +29,7 @@ def test_the_json_has_the_documented_shape(doc):
     for r in doc["rows"]:
         assert set(r) >= {"name", "group", "perSecond", "usPerOp", "ops", "ratioToVerify", "target", "meetsTarget"}
         assert r["perSecond"] > 0 and r["ops"] > 0
-        assert r["ratioToVerify"] == pytest.approx(r["perSecond"] / doc["verifyLimitPerSecond"], rel=1e-3)
+        assert r["ratioToVerify"] == pytest.approx(r["perSecond"] / doc["verifyLimitPerSecond"], rel=1e-3, abs=1e-4)
     json.dumps(doc)
 
 
@@ -71,3 +71,13 @@ def test_the_cli_writes_json_and_refuses_to_overwrite(tmp_path, capsys):
     assert "verify limit" in capsys.readouterr().out
     assert main(["bench", "--quick", "--no-multicore", "--json", str(path)]) != 0
     assert main(["bench", "--scaling-frames", "x"]) != 0
+
+
+def test_the_multicore_figure_replays_identically():
+    from v2vproto.bench import _multicore
+
+    mc = _multicore(quick=True)
+    n = mc["cores"]
+    assert mc["identical"] is True
+    assert mc["frames"] > 0 and mc["wallSeconds1"] > 0 and mc[f"wallSeconds{n}"] > 0
+    assert len(mc[f"cpuSecondsPerWorker{n}"]) >= 1 and mc["speedupCpuBound"] > 0

@@ -443,19 +443,21 @@ def _multicore(quick: bool) -> dict[str, Any]:
     n = default_workers()
     with tempfile.TemporaryDirectory(prefix="v2v-bench-") as tmp:
         path = os.path.join(tmp, "mc.mcap")
-        argv = ["trace", "generate", "--aircraft", "16" if quick else "30", "--receivers", "8", "--density", "150",
-                "--duration", "2" if quick else "6", "--faults", "mixed", "--fault-rate", "0.3", "-o", path, "--json"]  # fmt: skip
+        argv = ["trace", "generate", "--aircraft", "16" if quick else "30", "--receivers", "8" if quick else "16", "--density", "150",
+                "--duration", "2" if quick else "8", "--faults", "mixed", "--fault-rate", "0.3", "-o", path, "--json"]  # fmt: skip
         import contextlib
         import io
 
         with contextlib.redirect_stdout(io.StringIO()):
             if cli_main(argv) != 0:
                 raise RuntimeError("trace generation failed")
+        cpu1: list[float] = []
+        cpu_n: list[float] = []
         t0 = time.perf_counter()
-        one = replay_parallel([path], workers=1)
+        one = replay_parallel([path], workers=1, cpu_seconds=cpu1)
         wall1 = time.perf_counter() - t0
         t0 = time.perf_counter()
-        many = replay_parallel([path], workers=n)
+        many = replay_parallel([path], workers=n, cpu_seconds=cpu_n)
         wall_n = time.perf_counter() - t0
     return {
         "cores": n,
@@ -466,7 +468,14 @@ def _multicore(quick: bool) -> dict[str, Any]:
         "framesPerSecond1": round(one.frames / wall1, 1),
         f"framesPerSecond{n}": round(one.frames / wall_n, 1),
         "speedup": round(wall1 / wall_n, 3),
+        # what the partitioning allows when every worker has a core of its own
+        # (serial CPU time / the busiest worker's): wall time on a loaded
+        # machine cannot show it
+        "cpuSeconds1": round(sum(cpu1), 3),
+        f"cpuSecondsPerWorker{n}": [round(c, 3) for c in cpu_n],
+        "speedupCpuBound": round(sum(cpu1) / max(cpu_n), 3) if cpu_n and max(cpu_n) > 0 else None,
         "identical": one.to_dict() == many.to_dict(),
+        "loadAverage": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
     }
 
 

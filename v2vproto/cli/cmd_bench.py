@@ -85,6 +85,8 @@ def render(doc: dict) -> None:
         n = mc["cores"]
         out.print(f"multi-core ({mc['what']}): {mc['frames']} frames, 1 worker {mc['wallSeconds1']} s, "
                   f"{n} workers {mc.get(f'wallSeconds{n}')} s: speed-up {mc['speedup']}×"
+                  + f" (wall, load average {(mc.get('loadAverage') or [0.0])[0]:.1f}); CPU-bound speed-up {mc['speedupCpuBound']}× "
+                  "(serial CPU time / busiest worker's)"
                   + ("" if mc["identical"] else " [red](results differ!)[/]"))
     if doc.get("scaling"):
         s = Table(title="scaling (each point a fresh process)")

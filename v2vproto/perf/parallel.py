@@ -43,11 +43,16 @@ def _jobs(paths: Sequence[str], workers: int) -> list[tuple[str, int, int]]:
     return jobs
 
 
-def _one(job: tuple[str, int, int], authenticate: bool, deadline_ms: int) -> Any:
+def _one(job: tuple[str, int, int], authenticate: bool, deadline_ms: int) -> tuple[Any, float]:
+    """One job: (its ReplayResult, the CPU seconds it took)."""
+    import time
+
     from ..traces.replay import replay_trace
 
     path, k, n = job
-    return replay_trace(path, authenticate=authenticate, deadline_ms=deadline_ms, partition=(k, n))
+    t0 = time.process_time()
+    result = replay_trace(path, authenticate=authenticate, deadline_ms=deadline_ms, partition=(k, n))
+    return result, time.process_time() - t0
 
 
 def replay_parallel(
@@ -56,9 +61,11 @@ def replay_parallel(
     workers: int | None = None,
     authenticate: bool = True,
     deadline_ms: int = 250,
+    cpu_seconds: list[float] | None = None,
 ) -> Any:
     """Replay ``paths`` over ``workers`` processes (default: all cores) and
-    return the merged :class:`~v2vproto.traces.replay.ReplayResult`."""
+    return the merged :class:`~v2vproto.traces.replay.ReplayResult`.
+    ``cpu_seconds``, when given, receives each job's CPU time, in job order."""
     from ..traces.replay import ReplayResult
 
     paths = [str(p) for p in paths]
@@ -73,8 +80,10 @@ def replay_parallel(
         with ProcessPoolExecutor(max_workers=min(workers, len(jobs))) as ex:
             futures = [ex.submit(_one, job, authenticate, deadline_ms) for job in jobs]
             results = [f.result() for f in futures]
-    for r in results:
+    for r, cpu in results:
         total.merge(r)
+        if cpu_seconds is not None:
+            cpu_seconds.append(cpu)
     return total
 
 
