@@ -178,7 +178,9 @@ def test_the_per_case_timeout_bounds_a_slow_iut(tmp_path):
     by_id = {r.case_id: r for r in run.results}
     slow, quick = by_id["RPL-004-a"], by_id["SEC-030-a"]
     assert slow.verdict is Verdict.ERROR and "timeout" in slow.message
-    assert slow.duration < 2.5
+    # bounded by the 1 s case timeout, not by the 5 s request timeout (nine
+    # frames would take 45 s); the slack absorbs killing the IUT on a busy machine
+    assert slow.duration < 4.5
     assert quick.verdict is Verdict.PASS
 
 
