@@ -16,12 +16,16 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from v2vproto.reasons import Reason
 from v2vproto.security import Credential, TrustStore, sign_data
 from v2vproto.security import _oer
+from v2vproto.security.crypto import hashed_id8
+from v2vproto.security.envelope import verify_signature
 from v2vproto.security.ssp import ALL_FUNCTIONS, make_ssp
 from v2vproto.station import ReferenceStation, Role
 from v2vproto.station.replay import ReplayCache
 from v2vproto.station.sequence import SequenceTracker
+from v2vproto.station.station import _Reject
 from v2vproto.station.transactions import Transaction
 
 from .iut import ReferenceIut
@@ -185,6 +189,26 @@ class SspIgnoredStation(ReferenceStation):
         return dataclasses.replace(cert, psid_ssps={**cert.psid_ssps, self.config.psid: make_ssp(ALL_FUNCTIONS)})
 
 
+class PsidIgnoredStation(ReferenceStation):
+    def _authenticate(self, sf: Any) -> Any:
+        try:
+            return super()._authenticate(sf)
+        except _Reject as exc:
+            if exc.reason is not Reason.UNAUTHORIZED_PSID:
+                raise
+        # FAULT: a ticket whose chain validated is taken whether or not it
+        # grants the PSID [TRU-004], [SEC-032]; the signature is still checked
+        # (a ticket without the PSID has no SSP for it, so it may only beacon)
+        store = self.trust_store
+        if sf.signer_kind == "digest":
+            cert = store.lookup(sf.signer_digest)
+        else:  # cached once its chain validated
+            cert = store.lookup(hashed_id8(sf.signer_certificate)) or store.certificate_from_bytes(sf.signer_certificate)
+        if not verify_signature(sf, cert.public_key, cert.coer):
+            raise _Reject(Reason.CRYPTO_VERIFICATION_FAILURE, "TRU-005", "signature does not verify")
+        return cert
+
+
 class _PlainSequenceTracker(SequenceTracker):
     """FAULT: sequence numbers compared as plain integers, no wrap-around [SEQ-001]."""
 
@@ -294,9 +318,17 @@ def _faults() -> dict[str, Fault]:
         Fault(
             "ssp-ignored",
             "reads every SSP as granting every coordination function",
-            ("TRU-007", "PKI-011"),
+            ("TRU-007", "PKI-011", "PKI-012"),
             _station_iut(SspIgnoredStation, "ssp-ignored"),
-            ("TRU-007-a", "TRU-007-c", "TRU-007-d", "TRC-042-a", "TRC-042-b", "TRC-042-h"),
+            ("TRU-007-a", "TRU-007-c", "TRU-007-d", "PKI-012-a", "PKI-012-b", "TRC-042-a", "TRC-042-b", "TRC-042-h"),
+        ),
+        Fault(
+            "psid-ignored",
+            "accepts a ticket whose chain validates but that does not grant the PSID",
+            ("TRU-004", "SEC-032"),
+            _station_iut(PsidIgnoredStation, "psid-ignored"),
+            # SEC-030-c: the forged frame is still rejected, by the signature (NON-STRICT)
+            ("TRU-004-a", "SEC-032-a"),
         ),
         Fault(
             "sequence-wrap-bug",

@@ -32,7 +32,9 @@ Scenario kinds (:data:`KINDS`): byte mutations of valid frames (bit flips,
 truncation, extension, length-ish octets, insertions, deletions, splices of
 two frames, each inside one region: payload, header, signer, signature),
 replays, future-dated and stale frames, expired / not yet valid / untrusted
-signers, functions the signer's SSP does not grant, a header component
+signers and signers whose ticket does not grant the PSID, functions the
+signer's SSP does not grant (or an SSP of another version or length
+[PKI-012]), a header component
 outside the signed octets, COMMITs from outsiders, steps of expired
 commitments and sequence numbers across the wrap-around.  Transmit-side
 deviations are outside what the fuzzer sends (``v2v conformance run`` checks
@@ -55,7 +57,24 @@ from v2vproto.security.crypto import sign_1609
 from v2vproto.security.envelope import parse_envelope
 
 from .adapter import Iut, IutCrashed, IutFailure, IutTimeout
-from .cases.env import BAD_SSP_ID, EXPIRED_ID, FUTURE_ID, IUT_ID, MS, NO_FUNCTION_ID, OPERATOR, PEER, PEER2, T0, Environment, environment
+from .cases.env import (
+    BAD_SSP_ID,
+    EXPIRED_ID,
+    FUTURE_ID,
+    IUT_ID,
+    LONG_SSP_ID,
+    MS,
+    NO_FUNCTION_ID,
+    NO_PSID_ID,
+    OPERATOR,
+    OTHER_PSIDS_ID,
+    PEER,
+    PEER2,
+    T0,
+    V2_SSP_ID,
+    Environment,
+    environment,
+)
 from .iut import ReferenceIut, config_parameters
 from .protocol import b64encode
 
@@ -296,10 +315,13 @@ def _k_stale(env: Environment, rng: random.Random, t: int) -> tuple[list[Step], 
 
 
 def _k_bad_signer(env: Environment, rng: random.Random, t: int) -> tuple[list[Step], tuple[str, ...]]:
-    which = rng.choice(("expired", "not-yet-valid", "untrusted"))
+    which = rng.choice(("expired", "not-yet-valid", "untrusted", "unauthorized-PSID"))
     if which == "untrusted":
         value = env.beacon_value(OPERATOR, t, rng.randrange(65536))
         frame = env.sign(value, OPERATOR, t, signer=rng.choice(("digest", "certificate")), rogue=True)
+    elif which == "unauthorized-PSID":  # a valid chain, a ticket that does not grant our PSID [TRU-004]
+        sid = rng.choice((NO_PSID_ID, OTHER_PSIDS_ID))
+        frame = env.beacon(sid, t, rng.randrange(65536), signer=rng.choice(("digest", "certificate")))
     else:
         sid = EXPIRED_ID if which == "expired" else FUTURE_ID
         frame = env.beacon(sid, t, rng.randrange(65536), signer=rng.choice(("digest", "certificate")))
@@ -307,7 +329,9 @@ def _k_bad_signer(env: Environment, rng: random.Random, t: int) -> tuple[list[St
 
 
 def _k_ssp(env: Environment, rng: random.Random, t: int) -> tuple[list[Step], tuple[str, ...]]:
-    sender, function = rng.choice(((PEER, "priority"), (PEER, "contingency"), (NO_FUNCTION_ID, "yieldPass"), (BAD_SSP_ID, "yieldPass")))
+    sender, function = rng.choice(
+        ((PEER, "priority"), (PEER, "contingency"), (NO_FUNCTION_ID, "yieldPass"), (BAD_SSP_ID, "yieldPass"), (V2_SSP_ID, "yieldPass"), (LONG_SSP_ID, "yieldPass"))
+    )
     frame = env.coordination("propose", sender, t, 1, function=function, participants=(sender, IUT_ID), txid=rng.randrange(1 << 32))
     return [Step("rx", t, frame, f"PROPOSE of {function} by {sender}, whose SSP does not grant it")], RX_C
 

@@ -125,3 +125,43 @@ def test_coverage_lists_uncovered_rules_and_no_unknown_ones():
     station = [r for r in cov["uncovered"] if r.split("-")[0] in ("RCV", "RLV", "SEQ", "LIF", "DEG", "BEL", "TX")]
     assert station == [], f"receive/transmit rules without a case: {station}"
     assert cov["rules"]["RPL-001"]["cases"][:1] == ["RPL-001-a"]
+
+
+@pytest.mark.rule("TRU-004", "SEC-032", "SEC-030", "PKI-012", "PKI-022")
+def test_psid_permission_and_ssp_format_cases_are_reached_past_the_chain():
+    """The tickets of TRU-004 / SEC-032 / PKI-012 are within their CA's
+    permissions (the wide PKI's), so the oracle refuses them for the PSID or
+    the SSP, not the chain; under the default CA the same tickets are refused
+    by the chain (why the wide PKI exists)."""
+    from conformance.cases.env import LONG_SSP_ID, MULTI_PSID_ID, NO_PSID_ID, OTHER_PSIDS_ID, T0, V2_SSP_ID, environment
+    from v2vproto.reasons import Reason
+    from v2vproto.security import TrustStore
+    from v2vproto.security.pki import issue_ticket
+
+    env = environment()
+    store = TrustStore()
+    for pki in (env.main, env.wide):
+        store.add_anchor(pki.root.certificate)
+        store.add_certificate(pki.aa.certificate)
+    for sid in (NO_PSID_ID, OTHER_PSIDS_ID, MULTI_PSID_ID, V2_SSP_ID, LONG_SSP_ID):
+        cert = env.credentials[sid].certificate
+        assert store.validate_chain(cert, T0).ok, sid
+        narrow = issue_ticket(env.main, sid, cert.psid_ssps).certificate
+        assert store.validate_chain(narrow, T0).reason is Reason.INCONSISTENT_CHAIN_PERMISSIONS, sid
+    assert env.main.psid not in env.credentials[NO_PSID_ID].certificate.psid_ssps
+    assert env.main.psid not in env.credentials[OTHER_PSIDS_ID].certificate.psid_ssps
+
+    for cid in ("TRU-004-a", "SEC-032-a", "SEC-030-c"):
+        (answer,) = rx_answers(cid)
+        assert (answer["verdict"], answer["reason"]) == ("REJECT", "UNAUTHORIZED_PSID"), cid
+        assert all(not s.expected.get("neighbors") for s in CASES[cid].steps if s.op == "query"), cid
+    (answer,) = rx_answers("TRU-004-b")
+    assert (answer["verdict"], answer["reason"]) == ("ACCEPT", "OK")
+    for cid in ("PKI-012-a", "PKI-012-b"):
+        beacon, propose = rx_answers(cid)
+        assert beacon["verdict"] == "ACCEPT", cid  # the chain validates; beacons need no SSP bit
+        assert (propose["verdict"], propose["reason"]) == ("REJECT", "FUNCTION_NOT_PERMITTED_BY_SSP"), cid
+        (q,) = [s.expected for s in CASES[cid].steps if s.op == "query"]
+        assert q["transactions"] == [], cid
+    uncovered = coverage()["uncovered"]
+    assert not {"TRU-004", "SEC-032", "PKI-012"} & set(uncovered)

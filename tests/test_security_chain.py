@@ -285,3 +285,93 @@ def test_only_validated_chains_enter_the_cache():
     real = s.certificate_from_bytes(pki().aircraft[1002].certificate.coer)
     assert s.validate_chain(real, AT).ok
     assert s.lookup(real.hashed_id8) is not None and len(s) == before + 1
+
+
+# -- a broader authorization CA (aa_psids) ---------------------------------------------------
+
+OTHER_PSID = 0x20
+
+
+@cache
+def wide_pki():
+    return build_pki(n_aircraft=1, start=T0, aa_psids={DEFAULT_PSID: None, OTHER_PSID: None})
+
+
+def wide_store() -> TrustStore:
+    s = TrustStore()
+    s.add_anchor(wide_pki().root.certificate)
+    s.add_certificate(wide_pki().aa.certificate)
+    return s
+
+
+@pytest.mark.rule("PKI-030")
+def test_aa_psids_absent_or_empty_leaves_the_pki_byte_identical():
+    for other in (build_pki(n_aircraft=3, start=T0, operators=[1001], aa_psids=None), build_pki(n_aircraft=3, start=T0, operators=[1001], aa_psids={})):
+        assert other.root.certificate.coer == pki().root.certificate.coer
+        assert other.aa.certificate.coer == pki().aa.certificate.coer
+        assert [c.certificate.coer for c in other.aircraft.values()] == [c.certificate.coer for c in pki().aircraft.values()]
+        assert other.aa_psids == {}
+    # issue_ticket with the default permissions is the PKI's own ticket
+    from v2vproto.security.pki import issue_ticket
+
+    assert issue_ticket(pki(), 1002).certificate.coer == pki().aircraft[1002].certificate.coer
+    wide = wide_pki()
+    assert wide.root.certificate.coer != pki().root.certificate.coer
+    (aa_grant,) = wide.aa.certificate.issue_permissions
+    assert aa_grant.psids == {DEFAULT_PSID: None, OTHER_PSID: None}
+    (root_grant,) = wide.root.certificate.issue_permissions
+    assert root_grant.psids == {DEFAULT_PSID: None, OTHER_PSID: None} and root_grant.min_chain_length == 2
+    (default_grant,) = pki().aa.certificate.issue_permissions
+    assert default_grant.psids == {DEFAULT_PSID: ("bitmap", b"\x01\x00", b"\xff\x00")}
+    # the PKI's own tickets are as usual, and validate under the wide CA
+    assert wide.aircraft[1001].certificate.psid_ssps == {DEFAULT_PSID: make_ssp(FUNCTIONS)}
+    assert wide_store().validate_chain(wide.aircraft[1001].certificate, AT).ok
+
+
+@pytest.mark.rule("SEC-032", "PKI-022")
+def test_a_ticket_without_the_psid_passes_the_chain_of_a_wide_ca_and_fails_sec_032():
+    from v2vproto.security.pki import issue_ticket
+
+    no_psid = issue_ticket(wide_pki(), 1009, {OTHER_PSID: None})
+    s = wide_store()
+    assert s.validate_chain(no_psid.certificate, AT).ok
+    frame = sign_data(b"\x00\x01", credential=no_psid, generation_time=AT * 1_000_000, signer="certificate")
+    v = s.verify_frame(frame, require_psid=DEFAULT_PSID)
+    assert (v.ok, v.reason, v.rule) == (False, Reason.UNAUTHORIZED_PSID, "SEC-032")
+    # the same permissions from the default CA: refused earlier, by the chain
+    narrow = issue_ticket(pki(), 1009, {OTHER_PSID: None})
+    check(store().validate_chain(narrow.certificate, AT), Reason.INCONSISTENT_CHAIN_PERMISSIONS, "PKI-022")
+    # and a ticket granting ours among others verifies
+    multi = issue_ticket(wide_pki(), 1011, {DEFAULT_PSID: make_ssp(BASIC_FUNCTIONS), OTHER_PSID: None})
+    frame = sign_data(b"\x00\x01", credential=multi, generation_time=AT * 1_000_000, signer="certificate")
+    assert s.verify_frame(frame, require_psid=DEFAULT_PSID).ok
+    with pytest.raises(SecurityError):
+        issue_ticket(wide_pki(), 1012, {})
+
+
+@pytest.mark.rule("PKI-012", "PKI-022")
+def test_an_ssp_of_another_version_or_length_chains_under_a_wide_ca_and_grants_nothing():
+    from v2vproto.security.pki import issue_ticket
+
+    s = wide_store()
+    for sid, ssp in ((1012, b"\x02\xff"), (1013, b"\x01\xf9\x00")):
+        cert = issue_ticket(wide_pki(), sid, {DEFAULT_PSID: ssp}).certificate
+        assert s.validate_chain(cert, AT).ok
+        assert ssp_functions(cert.psid_ssps[DEFAULT_PSID]) == frozenset()
+        check(store().validate_chain(issue_ticket(pki(), sid, {DEFAULT_PSID: ssp}).certificate, AT), Reason.INCONSISTENT_CHAIN_PERMISSIONS, "PKI-022")
+
+
+@pytest.mark.rule("PKI-031")
+def test_init_pki_records_a_wide_ca_in_the_manifest(tmp_path):
+    import json
+
+    from v2vproto.security import init_pki
+
+    default = init_pki(tmp_path / "a", n_aircraft=1, start=T0)
+    assert "psids" not in default.manifest["cas"][0]
+    wide = init_pki(tmp_path / "b", n_aircraft=1, start=T0, aa_psids={OTHER_PSID: (b"\x01\x00", b"\xff\x00")})
+    m = json.loads((tmp_path / "b" / "pki.json").read_text())
+    assert m["cas"][0]["psids"] == {str(OTHER_PSID): {"sspValue": "0100", "sspBitmask": "ff00"}, str(DEFAULT_PSID): {"sspValue": "0100", "sspBitmask": "ff00"}}
+    assert wide.aa.certificate.coer == (tmp_path / "b" / "aa.oer").read_bytes()
+    with pytest.raises(SecurityError):
+        build_pki(n_aircraft=1, start=T0, aa_psids={OTHER_PSID: (b"\x01", b"\xff\x00")})

@@ -15,7 +15,15 @@ Stations:
   **1006** one that is not yet valid (each from its own trusted root);
 * **1007** holds a ticket whose SSP is of an unknown version (outside its CA's
   range), **1008** one whose SSP grants no coordination function;
-* the *rogue* PKI re-issues 1002 under a root nobody trusts.
+* the *rogue* PKI re-issues 1002 under a root nobody trusts;
+* the *wide* PKI (a trusted root whose authorization CA may also issue the
+  PSIDs :data:`OTHER_PSIDS`, and SSPs of any version and length for ours)
+  issues **1009** a ticket granting only PSID 0x20, **1010** one granting
+  0x20 and 0x21, **1011** one granting ours (basic functions) and 0x20,
+  **1012** one whose SSP for ours is of version 2 (`02 FF`) and **1013** one
+  whose SSP for ours is three octets long (`01 F9 00`).  Their chains
+  validate, so what refuses them is the PSID permission [SEC-032], [TRU-004]
+  or the SSP [PKI-012], not the chain.
 """
 
 from __future__ import annotations
@@ -28,13 +36,14 @@ from typing import Any
 from cryptography.hazmat.primitives import serialization
 
 from v2vproto import codec, messages
-from v2vproto.security import Credential, issue_certificate, sign_data
-from v2vproto.security.pki import BuiltPki, build_pki
+from v2vproto.security import Credential, issue_certificate, make_ssp, sign_data
+from v2vproto.security.ssp import BASIC_FUNCTIONS
+from v2vproto.security.pki import BuiltPki, build_pki, issue_ticket
 from v2vproto.security.time import iso_to_time64, ms_to_time64, time64_to_time32
 
 from ..protocol import b64encode
 
-__all__ = ["IUT_ID", "OPERATOR", "PEER", "PEER2", "T0", "Environment", "environment"]
+__all__ = ["IUT_ID", "OPERATOR", "OTHER_PSIDS", "PEER", "PEER2", "T0", "Environment", "environment"]
 
 #: The suite's time origin: 2026-06-01T12:00:00Z as Time64 (µs).
 T0 = ms_to_time64(messages.EXAMPLE_TIME_MS)
@@ -49,6 +58,14 @@ EXPIRED_ID = 1005
 FUTURE_ID = 1006
 BAD_SSP_ID = 1007
 NO_FUNCTION_ID = 1008
+NO_PSID_ID = 1009
+OTHER_PSIDS_ID = 1010
+MULTI_PSID_ID = 1011
+V2_SSP_ID = 1012
+LONG_SSP_ID = 1013
+
+#: PSIDs other than the protocol's that the wide PKI's CA may issue.
+OTHER_PSIDS = (0x20, 0x21)
 
 SEED = "v2vproto-conformance"
 
@@ -71,12 +88,16 @@ class Environment:
     rogue: BuiltPki
     credentials: dict[int, Credential]
     rogue_credentials: dict[int, Credential] = field(default_factory=dict)
+    wide: BuiltPki | None = None
 
     # -- configure ------------------------------------------------------------
     def configure(self, parameters: dict[str, Any], time: int = T0) -> dict[str, Any]:
         """The fields of the ``configure`` request [IUT-012]."""
         anchors = [self.main.root, self.expired.root, self.future.root]
         known = [self.main.aa, self.expired.aa, self.future.aa, self.rogue.aa, self.rogue.root]
+        if self.wide is not None:
+            anchors.append(self.wide.root)
+            known.append(self.wide.aa)
         # 1004's ticket is not known in advance: it must be learnt from a
         # certificate-signed frame [SEC-031]
         known += [c for sid, c in sorted(self.credentials.items()) if sid not in (IUT_ID, PEER2)]
@@ -194,4 +215,24 @@ def environment() -> Environment:
             app_permissions={main.psid: ssp},
         )
         creds[sid] = Credential(cert, key)
-    return Environment(main, expired, future, rogue, creds, {OPERATOR: rogue.aircraft[OPERATOR]})
+    # the wide PKI: chains that validate for tickets that do not grant our
+    # PSID [SEC-032], [TRU-004], or carry an SSP of another version or length
+    # [PKI-012]
+    psid = main.psid
+    wide = build_pki(
+        seed=SEED + "-wide",
+        start=_t32("2026-01-01T00:00:00Z"),
+        station_ids=[],
+        operators=[],
+        aa_psids={psid: None, **{p: None for p in OTHER_PSIDS}},
+    )
+    other, other2 = OTHER_PSIDS
+    for sid, perms in (
+        (NO_PSID_ID, {other: None}),
+        (OTHER_PSIDS_ID, {other: None, other2: bytes((1, 0xFF))}),
+        (MULTI_PSID_ID, {psid: make_ssp(BASIC_FUNCTIONS), other: None}),
+        (V2_SSP_ID, {psid: bytes((2, 0xFF))}),
+        (LONG_SSP_ID, {psid: bytes((1, 0xF9, 0x00))}),
+    ):
+        creds[sid] = issue_ticket(wide, sid, perms)
+    return Environment(main, expired, future, rogue, creds, {OPERATOR: rogue.aircraft[OPERATOR]}, wide)

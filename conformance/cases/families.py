@@ -22,7 +22,25 @@ from v2vproto.security.crypto import sign_1609
 
 from ..model import Case, Step
 from ..protocol import b64encode
-from .env import BAD_SSP_ID, EXPIRED_ID, NO_FUNCTION_ID, FUTURE_ID, IUT_ID, MS, OPERATOR, PEER, PEER2, S, T0, Environment
+from .env import (
+    BAD_SSP_ID,
+    EXPIRED_ID,
+    FUTURE_ID,
+    IUT_ID,
+    LONG_SSP_ID,
+    MS,
+    MULTI_PSID_ID,
+    NO_FUNCTION_ID,
+    NO_PSID_ID,
+    OPERATOR,
+    OTHER_PSIDS_ID,
+    PEER,
+    PEER2,
+    S,
+    T0,
+    V2_SSP_ID,
+    Environment,
+)
 
 __all__ = ["FAMILIES"]
 
@@ -178,6 +196,27 @@ def security_family(env: Environment) -> Iterator[Case]:
     yield _case("TRU-007-c", F, ("TRU-007", "PKI-011"), "CONTINGENCY from a ticket without it is FUNCTION_NOT_PERMITTED_BY_SSP", [rx(env.coordination("propose", PEER, t, 1, function="contingency", participants=(PEER, IUT_ID)), t, "CONTINGENCY PROPOSE of basic 1003")], rx_c)
     yield _case("PKI-022-a", F, ("PKI-022", "TRU-002"), "a ticket whose SSP is outside its CA's range is INCONSISTENT_CHAIN_PERMISSIONS", [rx(env.coordination("propose", BAD_SSP_ID, t, 1, participants=(BAD_SSP_ID, IUT_ID)), t, "yieldPass PROPOSE of 1007 (SSP version 2)")], rx_c)
     yield _case("TRU-007-d", F, ("TRU-007", "PKI-010"), "a ticket whose SSP grants no function may not propose", [rx(env.coordination("propose", NO_FUNCTION_ID, t, 1, participants=(NO_FUNCTION_ID, IUT_ID)), t, "yieldPass PROPOSE of 1008 (SSP 01 00)"), query("transactions", t)], rx_c)
+    # tickets of the wide PKI: their chains validate (the CA may issue other
+    # PSIDs, and SSPs of any version for ours), so the PSID permission and the
+    # SSP are what is tested, not the chain
+    no_psid = env.beacon(NO_PSID_ID, t, 1)
+    yield _case("TRU-004-a", F, ("TRU-004", "SEC-032"), "a ticket whose chain validates but that does not grant the PSID is UNAUTHORIZED_PSID", [rx(no_psid, t, "beacon of 1009 under our PSID; its ticket grants only PSID 0x20"), query("neighbors", t)])
+    yield _case("TRU-004-b", F, ("TRU-004", "PKI-022"), "a ticket that grants the PSID among others is ACCEPTed", [rx(env.beacon(MULTI_PSID_ID, t, 1), t, "beacon of 1011, whose ticket grants our PSID and 0x20"), query("neighbors", t)])
+    yield _case("SEC-032-a", F, ("SEC-032", "SEC-021", "TRU-004"), "a carried ticket whose appPermissions hold other PSIDs only is UNAUTHORIZED_PSID", [rx(env.beacon(OTHER_PSIDS_ID, t, 1, signer="certificate"), t, "certificate-signed beacon of 1010; its ticket grants PSIDs 0x20 and 0x21"), query("neighbors", t)])
+    yield _case("SEC-030-c", F, ("SEC-030", "SEC-032", "TRU-004"), "the PSID permission is checked before the signature: a forged frame of a ticket without the PSID is UNAUTHORIZED_PSID", [rx(flip(no_psid, payload_at + 20), t, "beacon of 1009 (ticket without our PSID), one bit flipped"), query("neighbors", t)])
+    for cid, sid, ssp in (("PKI-012-a", V2_SSP_ID, "version 2: 02 FF"), ("PKI-012-b", LONG_SSP_ID, "three octets: 01 F9 00")):
+        yield _case(
+            cid,
+            F,
+            ("PKI-012", "TRU-007", "PKI-010"),
+            f"an SSP of another {'version' if cid.endswith('a') else 'length'} grants no function: the ticket may beacon, not propose",
+            [
+                rx(env.beacon(sid, t, 1), t, f"beacon of {sid} (SSP {ssp}): beacons need no SSP bit"),
+                rx(env.coordination("propose", sid, t + 10 * MS, 1, participants=(sid, IUT_ID)), t + 10 * MS, f"yieldPass PROPOSE of {sid} (SSP {ssp})"),
+                query("transactions", t + 10 * MS),
+            ],
+            rx_c,
+        )
 
 
 # -- relevance and freshness ---------------------------------------------------------------

@@ -12,13 +12,19 @@ same seed gives the same bytes), and a ``pki.json`` manifest::
 Certificates are COER, keys PKCS#8 PEM (unencrypted: test material only).
 Operators' tickets carry every coordination function; the others lack
 PRIORITY and CONTINGENCY [PKI-011].
+
+By default the root and the authorization CA may issue the protocol's PSID
+only, and the CA only with version-1 SSPs.  ``aa_psids`` makes a *broader*
+CA (for conformance tests that need a ticket whose chain validates but which
+does not grant the PSID [SEC-032], [TRU-004], or whose SSP is of another
+version or length [PKI-012]); :func:`issue_ticket` issues such tickets.
 """
 
 from __future__ import annotations
 
 import json
-from collections.abc import Iterable
-from dataclasses import dataclass
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
@@ -33,7 +39,18 @@ from .errors import SecurityError
 from .ssp import ALL_FUNCTIONS, BASIC_FUNCTIONS, FUNCTIONS, SSP_VERSION, make_ssp
 from .time import unix_to_time32
 
-__all__ = ["DEFAULT_SEED", "BuiltPki", "PkiError", "PkiInfo", "build_pki", "init_pki", "load_ca_credential", "load_credential", "load_manifest"]
+__all__ = [
+    "DEFAULT_SEED",
+    "BuiltPki",
+    "PkiError",
+    "PkiInfo",
+    "build_pki",
+    "init_pki",
+    "issue_ticket",
+    "load_ca_credential",
+    "load_credential",
+    "load_manifest",
+]
 
 DEFAULT_SEED = "v2vproto-test-pki"
 MANIFEST = "pki.json"
@@ -76,6 +93,7 @@ def init_pki(
     psid: int = DEFAULT_PSID,
     start: int | None = None,
     station_ids: Iterable[int] | None = None,
+    aa_psids: Mapping[int, tuple[bytes, bytes] | None] | None = None,
     force: bool = False,
 ) -> PkiInfo:
     """Create a test PKI in ``directory`` (see the module docstring).
@@ -84,6 +102,7 @@ def init_pki(
     CONTINGENCY (default: the first aircraft).  ``start`` is the Time32 at which
     every certificate becomes valid (default: 1 January of the current year,
     UTC); the root is valid 10 years, the authorization CA 5, tickets 2.
+    ``aa_psids`` widens the authorization CA (see :func:`build_pki`).
     Refuses a non-empty directory unless ``force``.
     """
     base = Path(directory)
@@ -91,7 +110,8 @@ def init_pki(
         raise PkiError(Reason.INVALID_INPUT, f"{base}: not a directory", "PKI-031")
     if base.exists() and any(base.iterdir()) and not force:
         raise PkiError(Reason.INVALID_INPUT, f"{base}: exists and is not empty (use --force to overwrite)", "PKI-031")
-    return _write(base, build_pki(n_aircraft=n_aircraft, operators=operators, seed=seed, psid=psid, start=start, station_ids=station_ids))
+    built = build_pki(n_aircraft=n_aircraft, operators=operators, seed=seed, psid=psid, start=start, station_ids=station_ids, aa_psids=aa_psids)
+    return _write(base, built)
 
 
 @dataclass(frozen=True)
@@ -105,6 +125,17 @@ class BuiltPki:
     root: Credential
     aa: Credential
     aircraft: dict[int, Credential]
+    #: the ``aa_psids`` the PKI was built with (empty: the default CA)
+    aa_psids: dict[int, tuple[bytes, bytes] | None] = field(default_factory=dict)
+
+    def aa_permissions(self) -> dict[int, tuple[bytes, bytes] | None]:
+        """PSID -> SSP range the authorization CA may issue."""
+        return {self.psid: _DEFAULT_AA_RANGE, **self.aa_psids}
+
+
+#: The default authorization CA's range for the protocol's PSID: the SSP
+#: format version fixed, any function.
+_DEFAULT_AA_RANGE = (bytes((SSP_VERSION, 0)), b"\xff\x00")
 
 
 def build_pki(
@@ -115,8 +146,19 @@ def build_pki(
     psid: int = DEFAULT_PSID,
     start: int | None = None,
     station_ids: Iterable[int] | None = None,
+    aa_psids: Mapping[int, tuple[bytes, bytes] | None] | None = None,
 ) -> BuiltPki:
-    """The credentials of a test PKI, in memory (see :func:`init_pki`)."""
+    """The credentials of a test PKI, in memory (see :func:`init_pki`).
+
+    ``aa_psids`` maps further PSIDs the authorization CA may issue to their
+    SSP range (a BitmapSspRange ``(sspValue, sspBitmask)``, or None for any
+    SSP); an entry for ``psid`` itself replaces its default range (version 1,
+    any function), so None there lets the CA issue SSPs of any version and
+    length.  The root then may issue every PSID of the CA (any SSP).  Without
+    it (the default) the PKI is byte for byte the one of earlier versions.
+    The aircraft tickets still grant ``psid`` only; :func:`issue_ticket`
+    issues tickets with other permissions.
+    """
     ids = list(station_ids) if station_ids is not None else [FIRST_STATION_ID + i for i in range(n_aircraft)]
     if len(set(ids)) != len(ids) or any(not 0 <= i <= 0xFFFFFFFF for i in ids):
         raise PkiError(Reason.INVALID_INPUT, "station IDs must be distinct 32-bit values", "PKI-003")
@@ -125,6 +167,12 @@ def build_pki(
     if unknown:
         raise PkiError(Reason.INVALID_INPUT, f"operators {sorted(unknown)} are not aircraft of this PKI", "PKI-011")
     t0 = _start_of_year() if start is None else int(start)
+    extra = {int(p): (None if r is None else (bytes(r[0]), bytes(r[1]))) for p, r in (aa_psids or {}).items()}
+    for p, r in extra.items():
+        if not 0 <= p < 1 << 32 or (r is not None and len(r[0]) != len(r[1])):
+            raise PkiError(Reason.INVALID_INPUT, f"aa_psids: bad PSID {p} or SSP range {r}", "PKI-022")
+    root_psids: dict[int, None] = {psid: None, **{p: None for p in extra}}
+    aa_psids_all = {psid: _DEFAULT_AA_RANGE, **extra}
 
     root_key = private_key_from_seed(seed, "root")
     root_cert = issue_certificate(
@@ -134,34 +182,56 @@ def build_pki(
         start=t0,
         duration=("years", 10),
         name="v2vproto test root CA",
-        cert_issue_permissions=[group_permissions({psid: None}, min_chain_length=2)],
+        cert_issue_permissions=[group_permissions(root_psids, min_chain_length=2)],
     )
     root = Credential(root_cert, root_key)
     aa_key = private_key_from_seed(seed, "aa")
-    aa_range = (bytes((SSP_VERSION, 0)), b"\xff\x00")  # version fixed, any function
     aa_cert = issue_certificate(
         subject_key=aa_key.public_key(),
         issuer=root,
         start=t0,
         duration=("years", 5),
         name="v2vproto test authorization CA",
-        cert_issue_permissions=[group_permissions({psid: aa_range})],
+        cert_issue_permissions=[group_permissions(aa_psids_all)],
     )
     aa = Credential(aa_cert, aa_key)
     aircraft: dict[int, Credential] = {}
     for sid in ids:
-        key = private_key_from_seed(seed, f"aircraft-{sid}")
         functions = ALL_FUNCTIONS if sid in ops else BASIC_FUNCTIONS
-        cert = issue_certificate(
-            subject_key=key.public_key(),
-            issuer=aa,
-            start=t0,
-            duration=("years", 2),
-            station_id=sid,
-            app_permissions={psid: make_ssp(functions)},
-        )
-        aircraft[sid] = Credential(cert, key)
-    return BuiltPki(seed, psid, t0, frozenset(ops), root, aa, aircraft)
+        aircraft[sid] = _ticket(seed, aa, t0, sid, {psid: make_ssp(functions)})
+    return BuiltPki(seed, psid, t0, frozenset(ops), root, aa, aircraft, extra)
+
+
+def _ticket(seed: str, aa: Credential, start: int, station_id: int, app_permissions: Mapping[int, bytes | None]) -> Credential:
+    key = private_key_from_seed(seed, f"aircraft-{station_id}")
+    cert = issue_certificate(
+        subject_key=key.public_key(),
+        issuer=aa,
+        start=start,
+        duration=("years", 2),
+        station_id=station_id,
+        app_permissions=app_permissions,
+    )
+    return Credential(cert, key)
+
+
+def issue_ticket(pki: BuiltPki, station_id: int, app_permissions: Mapping[int, bytes | None] | None = None) -> Credential:
+    """An aircraft ticket of ``pki``'s authorization CA with chosen
+    permissions: PSID -> SSP octets (None: no SSP).  The default is the
+    PKI's PSID with the basic functions.  The key is derived as for the
+    PKI's own tickets (label ``aircraft-<stationId>`` [PKI-030]) and the
+    validity is theirs (2 years from the PKI's start).
+
+    Nothing is checked against the CA's range: a ticket the CA may not issue
+    is made all the same, and a receiver refuses its chain
+    (INCONSISTENT_CHAIN_PERMISSIONS [PKI-022]).
+    """
+    if not 0 <= station_id <= 0xFFFFFFFF:
+        raise PkiError(Reason.INVALID_INPUT, "a station ID is a 32-bit value", "PKI-003")
+    perms = {pki.psid: make_ssp(BASIC_FUNCTIONS)} if app_permissions is None else dict(app_permissions)
+    if not perms:
+        raise PkiError(Reason.INVALID_INPUT, "a ticket must grant at least one PSID", "PKI-001")
+    return _ticket(pki.seed, pki.aa, pki.start, station_id, perms)
 
 
 def _write(base: Path, built: BuiltPki) -> PkiInfo:
@@ -185,6 +255,11 @@ def _write(base: Path, built: BuiltPki) -> PkiInfo:
         "cas": [{"name": "aa", "role": "authorization CA", "issuer": root.hashed_id8.hex(), **write("aa", aa)}],
         "aircraft": [],
     }
+    if built.aa_psids:  # a broader authorization CA (absent by default, so the default manifest is unchanged)
+        manifest["cas"][0]["psids"] = {
+            str(p): None if r is None else {"sspValue": r[0].hex(), "sspBitmask": r[1].hex()}
+            for p, r in sorted(built.aa_permissions().items())
+        }
     for sid, cred in aircraft.items():
         entry = write(f"aircraft/{sid}", cred)
         manifest["aircraft"].append(
