@@ -9,7 +9,7 @@ from typing import Any
 
 from rich.markup import escape
 
-from ._common import CliError, ExitCode, emit_json, err, open_output, out
+from ._common import CliError, ExitCode, emit_json, err, open_output, out, progress_bar
 
 HELP = "list the conformance cases or run them against an implementation under test"
 
@@ -183,16 +183,14 @@ def run_run(args: argparse.Namespace) -> int:
             raise CliError(f"--iut-tcp: {exc}") from None
         iut = TcpIut(host, port, request_timeout=args.request_timeout)
 
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 
-    progress = Progress(
+    progress = progress_bar(
         TextColumn("[bold]conformance"),
         BarColumn(),
         MofNCompleteColumn(),
         TimeElapsedColumn(),
         TextColumn("{task.fields[last]}"),
-        console=err,
-        transient=True,
         disable=args.no_progress or not err.is_terminal,
     )
     with progress:
