@@ -514,7 +514,6 @@ class ReferenceStation:
             not_before=not_before_ms * 1000,
             not_after=not_after,
             parameters=parameters,
-            proposed_at=gen,
             deadline=min(gen + self.config.us.proposal_timeout, not_after),  # LIF-005
         )
 
@@ -637,7 +636,6 @@ class ReferenceStation:
         parameters = params if isinstance(params, tuple) else (function, params)
         gen_ms = now // 1000
         tx = self._new_transaction(key, function, people, resource, gen_ms, gen_ms + validity, parameters, now)
-        tx.local = True
         frame = self._coordination("propose", tx, now, cred, sid)
         self._next_txid += 1
         self._tx.add(tx)

@@ -34,17 +34,11 @@ class Transaction:
     not_before: int  # Time64 µs, start of the validity window
     not_after: int  # Time64 µs, first instant after the validity window
     parameters: Any
-    proposed_at: int  # Time64 µs, PROPOSE generation time
     deadline: int  # Time64 µs of the next timer input
     committed: set[int] = field(default_factory=set)
     degraded: bool = False
     ended_at: int | None = None
     end: str | None = None  # abort reason, clear outcome or "expired"
-    local: bool = False  # proposed by this station
-
-    @property
-    def responders(self) -> tuple[int, ...]:
-        return tuple(p for p in self.participants if p != self.key[0])
 
     def info(self) -> TransactionInfo:
         return TransactionInfo(
