@@ -202,3 +202,18 @@ def test_the_transaction_table_is_bounded(make_station, frames):
     run(station, frames, [("abort", 1001, {"txid": 1})], start=T0 + 6 * MS)
     assert station.receive(frames.coordination("propose", txid=5, at=T0 + 7 * MS), T0 + 7 * MS).accepted
     assert set(station.transactions()) == {(1001, 2), (1001, 5)}
+
+
+@pytest.mark.rule("LIF-005", "RLV-002")
+def test_a_proposal_older_than_its_timeout_is_kept_and_expires_at_the_next_timer(station, frames):
+    # The coordination maximum age (2 s) is longer than the proposal timeout (1 s), so
+    # that an ABORT or CLEAR of a long commitment still gets through; a PROPOSE aged
+    # between the two passes relevance, is recorded (its key is known [LIF-008]) and
+    # expires at the next timer, so a late COMMIT is TRANSACTION_EXPIRED.
+    at = T0 + 1500 * MS
+    v = station.receive(frames.coordination("propose", sender=1001, at=T0), at)
+    assert v.accepted and isinstance(v.events[-1], InteractionProposed)
+    assert station.next_timer() == T0 + 1000 * MS  # already due
+    assert station.handle_timer(at) == [InteractionExpired(KEY, "PROPOSED")]
+    late = station.receive(frames.coordination("commit", sender=1002, at=T0 + MS), at + MS)
+    assert (late.reason, late.rule) == (Reason.TRANSACTION_EXPIRED, "LIF-006")

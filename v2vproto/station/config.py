@@ -46,7 +46,9 @@ class StationConfig:
     # -- relevance -------------------------------------------------------------
     future_tolerance_ms: int = 100  # RLV-001
     max_age_beacon_ms: int = 1000  # RLV-002
-    max_age_coordination_ms: int = 2000  # RLV-002
+    # RLV-002; longer than proposal_timeout_ms so a late ABORT / CLEAR of a long
+    # commitment is still relevant (an older PROPOSE expires at the next timer, LIF-005)
+    max_age_coordination_ms: int = 2000
 
     # -- replay and sequence ---------------------------------------------------
     replay_window_ms: int = 2000  # RPL-003: >= both maximum ages
