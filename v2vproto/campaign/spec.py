@@ -25,8 +25,8 @@ The format (see ``spec/campaigns.md`` and ``v2vproto/campaign/examples/``)::
     seeds = 3                  # a count (seeds 0..2) or an explicit list [1, 7, 9]
 
     [conformance]              # only with task = "conformance"
-    iut = ["python", "-m", "conformance.iut.reference"]
-    cases = ["*"]              # case IDs or globs
+    iut = ["python", "-m", "v2vproto", "iut"]   # a command: a list, or a string split like a shell
+    cases = ["*"]              # case IDs, globs, families or rule IDs (as v2v conformance run -k)
     timeout = 10.0             # seconds per case
 """
 
@@ -40,6 +40,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
+
+from .calibration import PROFILES
 
 __all__ = [
     "IMPAIRMENT_CLASSES",
@@ -55,8 +57,8 @@ __all__ = [
 IMPAIRMENT_CLASSES = ("N0", "N1", "N2", "N3")
 #: What a cell can run.
 TASKS = ("replay", "conformance")
-#: Link-model profiles a campaign may name (see ``calibration.py``).
-LINK_PROFILES = ("calibrated", "default")
+#: Link-model profiles a campaign may name (defined in ``calibration.py``).
+LINK_PROFILES = PROFILES
 
 _TOP_KEYS = {"campaign", "grid", "conformance"}
 _CAMPAIGN_KEYS = {"name", "description", "task", "duration", "aircraft", "link"}
