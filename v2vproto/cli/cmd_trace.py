@@ -116,13 +116,6 @@ def _scenario_args(g: argparse.ArgumentParser) -> None:
 # -- helpers ----------------------------------------------------------------------
 
 
-def _errors() -> tuple[type[BaseException], ...]:
-    from ..security import SecurityError
-    from ..traces import TraceError
-
-    return (TraceError, SecurityError, ValueError)
-
-
 @contextlib.contextmanager
 def _translate() -> Iterator[None]:
     """Turn typed library errors into one-line CLI errors."""
@@ -131,11 +124,7 @@ def _translate() -> Iterator[None]:
 
     try:
         yield
-    except TraceError as exc:
-        raise CliError(str(exc), ExitCode.USAGE) from None
-    except SecurityError as exc:
-        raise CliError(str(exc), ExitCode.USAGE) from None
-    except ValueError as exc:
+    except (TraceError, SecurityError, ValueError) as exc:
         raise CliError(str(exc), ExitCode.USAGE) from None
     except OSError as exc:
         raise CliError(f"{getattr(exc, 'filename', '') or ''}: {exc.strerror or exc}", ExitCode.USAGE) from None
@@ -182,6 +171,17 @@ def _check_output(path: str, force: bool) -> None:
     fh.close()
 
 
+@contextlib.contextmanager
+def _removed_on_failure(path: str) -> Iterator[None]:
+    """Delete the (partly written) output ``path`` when the block fails."""
+    try:
+        yield
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(path)
+        raise
+
+
 # -- generate ---------------------------------------------------------------------
 
 
@@ -193,13 +193,8 @@ def run_generate(args: argparse.Namespace) -> int:
     config = _build_config(args)
     _check_output(args.output, args.force)
     t0 = time.perf_counter()
-    try:
-        with _translate(), _progress("generating", config.scenario.duration_s) as bar:
-            result = generate_trace(config, args.output, progress=lambda t: bar(t))
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(args.output)
-        raise
+    with _removed_on_failure(args.output), _translate(), _progress("generating", config.scenario.duration_s) as bar:
+        result = generate_trace(config, args.output, progress=lambda t: bar(t))
     elapsed = time.perf_counter() - t0
     doc = {
         "output": args.output,
@@ -305,13 +300,8 @@ def run_export(args: argparse.Namespace) -> int:
     with _translate():
         read_metadata(args.trace)
     _check_output(args.output, args.force)
-    try:
-        with _translate():
-            n = export_capture(args.trace, args.output, format=args.format)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(args.output)
-        raise
+    with _removed_on_failure(args.output), _translate():
+        n = export_capture(args.trace, args.output, format=args.format)
     if args.json:
         emit_json({"trace": args.trace, "output": args.output, "frames": n})
     else:
@@ -330,13 +320,8 @@ def run_import(args: argparse.Namespace) -> int:
     if not Path(args.capture).is_file():
         raise CliError(f"{args.capture}: no such file")
     _check_output(args.output, args.force)
-    try:
-        with _translate():
-            n = import_capture(args.capture, args.output, metadata=meta)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(args.output)
-        raise
+    with _removed_on_failure(args.output), _translate():
+        n = import_capture(args.capture, args.output, metadata=meta)
     if args.json:
         emit_json({"capture": args.capture, "output": args.output, "frames": n})
     else:
