@@ -22,7 +22,6 @@ processes and Dask workers.
 from __future__ import annotations
 
 import time
-from functools import cache
 from typing import Any
 
 from .spec import Cell
@@ -206,19 +205,12 @@ def replay_metrics(result: Any, *, transmitted: int) -> dict[str, Scalar]:
 # -- conformance -------------------------------------------------------------
 
 
-@cache
-def _catalog() -> tuple[Any, ...]:
-    from conformance.cases import catalog
-
-    return tuple(catalog())
-
-
 def _conformance(cell: Cell) -> dict[str, Scalar]:
     from conformance.adapter import ProcessIut
-    from conformance.cases import configure_for, tx_checker
+    from conformance.cases import catalog, configure_for, tx_checker
     from conformance.runner import run_cases, select_cases
 
-    cases = select_cases(list(_catalog()), list(cell.cases))
+    cases = select_cases(catalog(), list(cell.cases))  # the catalog is built once per process
     if not cases:
         raise ValueError(f"no conformance case matches {', '.join(cell.cases)}")
     iut = ProcessIut(list(cell.iut))
