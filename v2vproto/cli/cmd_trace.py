@@ -367,28 +367,25 @@ def run_integrity(args: argparse.Namespace) -> int:
     from ..traces import FaultConfig, LinkModel, ScenarioConfig, TraceConfig, generate_trace, impairment_class
 
     paths = list(args.traces)
-    tmp: tempfile.TemporaryDirectory[str] | None = None
-    if not paths:
-        tmp = tempfile.TemporaryDirectory(prefix="v2v-integrity-")
-        with _translate():
-            link = LinkModel(impairment=impairment_class(args.impairment))
-            for fam in INTEGRITY_FAULTS:
-                for density in INTEGRITY_DENSITIES:
-                    cfg = TraceConfig(
-                        scenario=ScenarioConfig(n_aircraft=args.aircraft, density=density, duration_s=args.duration, seed=args.seed),
-                        link=link,
-                        faults=FaultConfig(rates={fam: args.rate}),
-                    )
-                    path = os.path.join(tmp.name, f"{fam}-{int(density)}.mcap")
-                    with _progress(f"generating {fam} @ {density:g}", args.duration) as bar:
-                        generate_trace(cfg, path, progress=lambda t: bar(t))
-                    paths.append(path)
-    try:
+    generated = not paths
+    with contextlib.ExitStack() as stack:
+        if generated:  # the traces live only as long as this block
+            tmp = stack.enter_context(tempfile.TemporaryDirectory(prefix="v2v-integrity-"))
+            with _translate():
+                link = LinkModel(impairment=impairment_class(args.impairment))
+                for fam in INTEGRITY_FAULTS:
+                    for density in INTEGRITY_DENSITIES:
+                        cfg = TraceConfig(
+                            scenario=ScenarioConfig(n_aircraft=args.aircraft, density=density, duration_s=args.duration, seed=args.seed),
+                            link=link,
+                            faults=FaultConfig(rates={fam: args.rate}),
+                        )
+                        path = os.path.join(tmp, f"{fam}-{int(density)}.mcap")
+                        with _progress(f"generating {fam} @ {density:g}", args.duration) as bar:
+                            generate_trace(cfg, path, progress=lambda t: bar(t))
+                        paths.append(path)
         rows = integrity_rows(paths)
-    finally:
-        if tmp is not None:
-            tmp.cleanup()
-    if tmp is not None:
+    if generated:
         for row in rows:
             row["trace"] = None
     failed = any(row["authBadAccepts"] for row in rows)
