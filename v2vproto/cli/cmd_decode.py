@@ -143,7 +143,7 @@ class Frame:
 def iter_frames(data: bytes, fmt: str | None) -> Iterator[Frame]:
     """Split bytes already in memory into frames: hex lines or one binary
     frame (``fmt`` "hex", "binary"/"raw" or None to detect) [DEC-001]."""
-    from ..decoding.sources import detect_format
+    from ..decoding.sources import detect_format, hex_line
 
     if fmt is None:
         fmt = detect_format(data[: 1 << 16]) if data.strip() else "raw"
@@ -154,16 +154,14 @@ def iter_frames(data: bytes, fmt: str | None) -> Iterator[Frame]:
         return
     index = 0
     for line in data.splitlines():
-        stripped = line.strip()
-        if not stripped or stripped.startswith(b"#"):
-            continue
-        text = stripped.replace(b":", b"").replace(b" ", b"").replace(b"\t", b"")
-        if text[:2].lower() == b"0x":
-            text = text[2:]
         try:
-            yield Frame(index, bytes.fromhex(text.decode("ascii")))
-        except (ValueError, UnicodeDecodeError):
-            yield Frame(index, None, f"line is not an even number of hex digits: {stripped[:40]!r}")
+            frame = hex_line(line)
+        except ValueError as exc:
+            yield Frame(index, None, str(exc))
+        else:
+            if frame is None:
+                continue
+            yield Frame(index, frame)
         index += 1
 
 

@@ -39,6 +39,7 @@ __all__ = [
     "SourceError",
     "SourceFrame",
     "detect_format",
+    "hex_line",
 ]
 
 FORMATS = ("pcap", "pcapng", "mcap", "hex", "raw")
@@ -54,6 +55,22 @@ _DETECT_WINDOW = 1 << 16
 #: Comment prefixes ``v2v trace export`` writes into pcapng packets.
 LABEL_PREFIX = "v2v-label "
 META_PREFIX = "v2v-trace "
+
+
+def hex_line(line: bytes) -> bytes | None:
+    """The octets of one line of hex input [DEC-001], or None for a blank or
+    ``#`` comment line.  Spaces, tabs, colons and a leading ``0x`` are allowed;
+    anything else is a ValueError naming the line."""
+    stripped = line.strip()
+    if not stripped or stripped.startswith(b"#"):
+        return None
+    text = stripped.replace(b":", b"").replace(b" ", b"").replace(b"\t", b"")
+    if text[:2].lower() == b"0x":
+        text = text[2:]
+    try:
+        return bytes.fromhex(text.decode("ascii"))
+    except ValueError:  # UnicodeDecodeError included
+        raise ValueError(f"line is not an even number of hex digits: {stripped[:40]!r}") from None
 
 
 class SourceError(Exception):
@@ -237,18 +254,16 @@ class FrameSource:
     def _hex(self) -> Iterator[SourceFrame | SourceEnd]:
         index = 0
         for line in self._fh:  # one line in memory at a time
-            stripped = line.strip()
-            if not stripped or stripped.startswith(b"#"):
-                continue
-            text = stripped.replace(b":", b"").replace(b" ", b"").replace(b"\t", b"")
-            if text[:2].lower() == b"0x":
-                text = text[2:]
-            self.records += 1
             try:
-                yield SourceFrame(index, bytes.fromhex(text.decode("ascii")))
-            except (ValueError, UnicodeDecodeError):
-                reason = f"line is not an even number of hex digits: {stripped[:40]!r}"
-                yield SourceFrame(index, None, error={"stage": "input", "path": "", "reason": reason, "rule": "ENC-002"})
+                data = hex_line(line)
+            except ValueError as exc:
+                frame = SourceFrame(index, None, error={"stage": "input", "path": "", "reason": str(exc), "rule": "ENC-002"})
+            else:
+                if data is None:
+                    continue
+                frame = SourceFrame(index, data)
+            self.records += 1
+            yield frame
             index += 1
 
     def _capture(self) -> Iterator[SourceFrame | SourceEnd]:
