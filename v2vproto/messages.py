@@ -14,6 +14,8 @@ from __future__ import annotations
 import copy
 from typing import Any
 
+from .security.ssp import FUNCTIONS  # TacticalFunction, enumeration order
+
 __all__ = [
     "EXAMPLE_TIME_MS",
     "FUNCTIONS",
@@ -29,16 +31,6 @@ __all__ = [
 EXAMPLE_TIME_MS = 707_400_005_000
 
 LIFECYCLES = ("propose", "commit", "abort", "clear")
-FUNCTIONS = (
-    "yieldPass",
-    "admission",
-    "sequencing",
-    "rejoin",
-    "release",
-    "priority",
-    "contingency",
-    "hazardClear",
-)
 
 _HERE = {"latitude": 473_977_000, "longitude": 85_456_000, "altitude": 52_000}
 
