@@ -167,11 +167,23 @@ def test_expired_and_not_yet_valid():
     assert s.validate_chain(t.certificate, T0 + 1000 + 3600).ok
     check(s.validate_chain(t.certificate, T0 + 999), Reason.CERTIFICATE_NOT_YET_VALID, "PKI-024")
     check(s.validate_chain(t.certificate, T0 + 1000 + 3601), Reason.CERTIFICATE_EXPIRED, "PKI-024")
-    # Time64 is accepted too (generationTime of a frame)
-    check(s.validate_chain(t.certificate, (T0 + 5000) * 1_000_000), Reason.CERTIFICATE_EXPIRED, "PKI-024")
-    # and through a frame
+    # through a frame, whose Time64 generationTime is converted (div 1000000)
     f = sign_data(b"\x01", credential=t, generation_time=(T0 + 999) * 1_000_000, signer="certificate")
     assert s.verify_frame(f).reason == Reason.CERTIFICATE_NOT_YET_VALID
+    last = sign_data(b"\x01", credential=t, generation_time=(T0 + 1000 + 3600) * 1_000_000 + 999_999, signer="certificate")
+    assert s.verify_frame(last).ok  # truncated to the last valid Time32 second
+
+
+@pytest.mark.rule("TIM-004")
+def test_a_small_time64_is_not_mistaken_for_a_time32():
+    # 3600 s after the epoch is a Time64 below 2**32: a frame's time is always a
+    # Time64, whatever its magnitude (not guessed at as Time32 seconds)
+    early = build_pki(n_aircraft=1, start=0)
+    s = TrustStore()
+    s.add_anchor(early.root.certificate)
+    s.add_certificate(early.aa.certificate)
+    f = sign_data(b"\x01", credential=early.aircraft[1001], generation_time=3600 * 1_000_000, signer="certificate")
+    assert s.verify_frame(f).ok
 
 
 @pytest.mark.rule("PKI-024")

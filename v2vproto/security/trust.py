@@ -124,14 +124,14 @@ class TrustStore:
 
     # -- chains ----------------------------------------------------------------
 
-    def validate_chain(self, cert: Certificate, at_time: int, candidates: tuple[Certificate, ...] = ()) -> ChainResult:
-        """Validate ``cert``'s chain at ``at_time`` (Time32 seconds, or Time64
-        microseconds -- values above 2**32 are taken as Time64).
+    def validate_chain(self, cert: Certificate, at_time32: int, candidates: tuple[Certificate, ...] = ()) -> ChainResult:
+        """Validate ``cert``'s chain at ``at_time32``, a Time32 (TAI seconds):
+        callers convert a frame's Time64 ``generationTime`` with
+        :func:`~v2vproto.security.time.time64_to_time32` [TIM-004].
 
         ``candidates`` are issuer certificates that arrived with the frame; they
         may complete the chain.  A chain that validates is cached whole, so
         the next frame from the same signer costs a dict lookup."""
-        t32 = time64_to_time32(at_time) if at_time >= 1 << 32 else int(at_time)
         result = self._results.get(cert.hashed_id8)
         if result is None or result.chain[:1] != (cert,):
             result = self._structural(cert, {c.hashed_id8: c for c in candidates})
@@ -145,9 +145,9 @@ class TrustStore:
             return result
         # validity is nested along the chain, so the end entity's window rules
         start, end = cert.validity
-        if t32 < start:
+        if at_time32 < start:
             return ChainResult(False, Reason.CERTIFICATE_NOT_YET_VALID, "PKI-024", result.chain, "before validity start")
-        if t32 > end:
+        if at_time32 > end:
             return ChainResult(False, Reason.CERTIFICATE_EXPIRED, "PKI-024", result.chain, "after validity end")
         return result
 
@@ -233,6 +233,7 @@ class TrustStore:
             except SecurityError as exc:
                 return Verdict(False, exc.reason, exc.rule, exc.detail, parsed)
         else:
+            extras = ()
             assert parsed.signer_digest is not None
             cert = self.lookup(parsed.signer_digest)
             if cert is None:
@@ -244,7 +245,7 @@ class TrustStore:
                     parsed,
                 )
         assert cert is not None
-        chain = self.validate_chain(cert, parsed.generation_time, extras if parsed.signer_kind == "certificate" else ())
+        chain = self.validate_chain(cert, time64_to_time32(parsed.generation_time), extras)
         if not chain.ok:
             return Verdict(False, chain.reason, chain.rule, chain.detail, parsed, cert)
         if parsed.psid not in cert.psid_ssps:
