@@ -27,9 +27,9 @@ from cryptography.hazmat.primitives.asymmetric import ec
 from ..codec import CodecError
 from ..reasons import Reason
 from . import _oer
-from .certificates import Certificate, Credential
+from .certificates import Credential
 from .crypto import hashed_id8, sign_1609, verify_1609
-from .errors import CertificateError, EnvelopeError
+from .errors import EnvelopeError
 
 __all__ = [
     "DEFAULT_PSID",
@@ -128,14 +128,6 @@ class SignedFrame:
 
 
 # -- building -----------------------------------------------------------------
-
-
-def _length(n: int) -> bytes:
-    """An OER length determinant."""
-    if n < 0x80:
-        return bytes((n,))
-    body = n.to_bytes((n.bit_length() + 7) // 8, "big")
-    return bytes((0x80 | len(body),)) + body
 
 
 def sign_data(
@@ -405,13 +397,3 @@ def verify_signature(frame: SignedFrame, public_key: ec.EllipticCurvePublicKey, 
     ECDSA-P256-SHA256 over SHA-256(tbs) || SHA-256(signer_cert_octets), where
     ``signer_cert_octets`` is b"" for a self-signed frame."""
     return verify_1609(public_key, frame.tbs_octets, signer_cert_octets, frame.signature.r, frame.signature.s)
-
-
-def signer_certificate(frame: SignedFrame) -> Certificate | None:
-    """The decoded certificate a ``certificate``-signed frame carries."""
-    if frame.signer_certificate is None:
-        return None
-    try:
-        return Certificate.from_bytes(frame.signer_certificate)
-    except CertificateError as exc:
-        raise EnvelopeError(exc.reason, exc.detail, exc.rule) from None
