@@ -51,9 +51,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-from v2vproto import codec
-from v2vproto.security import _oer
-from v2vproto.security.crypto import sign_1609
 from v2vproto.security.envelope import parse_envelope
 
 from .adapter import Iut, IutCrashed, IutFailure, IutTimeout
@@ -260,14 +257,8 @@ def _header_outside_signature(env: Environment, t: int, seq: int) -> bytes:
     signature does not cover: signed over the tbsData *without* it, sent
     with it.  Only a verifier that re-encodes the parsed header (instead of
     using the octets received [SEC-011]) accepts it."""
-    cred = env.credentials[OPERATOR]
-    payload = codec.encode_pdu(env.beacon_value(OPERATOR, t, seq))
-    body = {"payload": {"data": {"protocolVersion": 3, "content": ("unsecuredData", payload)}}, "headerInfo": {"psid": env.main.psid, "generationTime": t}}
-    signed = _oer.encode("ToBeSignedData", body)
-    body["headerInfo"]["p2pcdLearningRequest"] = b"\x0a\x0b\x0c"
-    sent = _oer.encode("ToBeSignedData", body)
-    r, s = sign_1609(cred.private_key, signed, cred.certificate.coer)
-    return b"\x03\x81\x00" + sent + b"\x80" + cred.hashed_id8 + b"\x80\x80" + r + s
+    header = {"psid": env.main.psid, "generationTime": t}
+    return env.sign_header(env.beacon_value(OPERATOR, t, seq), OPERATOR, {**header, "p2pcdLearningRequest": b"\x0a\x0b\x0c"}, signed_header=header)
 
 
 # -- scenario kinds ---------------------------------------------------------------------

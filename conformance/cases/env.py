@@ -36,7 +36,8 @@ from typing import Any
 from cryptography.hazmat.primitives import serialization
 
 from v2vproto import codec, messages
-from v2vproto.security import Credential, issue_certificate, make_ssp, sign_data
+from v2vproto.security import Credential, _oer, issue_certificate, make_ssp, sign_data
+from v2vproto.security.crypto import sign_1609
 from v2vproto.security.ssp import BASIC_FUNCTIONS
 from v2vproto.security.pki import BuiltPki, build_pki, issue_ticket
 from v2vproto.security.time import iso_to_time64, ms_to_time64, time64_to_time32
@@ -171,6 +172,25 @@ class Environment:
         payload = value if isinstance(value, bytes) else codec.encode_pdu(value)
         cred = (self.rogue_credentials if rogue else self.credentials)[signer_id]
         return sign_data(payload, credential=cred, generation_time=t, signer=signer, **kwargs)
+
+    def sign_header(
+        self,
+        value: tuple[str, dict[str, Any]],
+        signer_id: int,
+        header: dict[str, Any],
+        *,
+        signed_header: dict[str, Any] | None = None,
+    ) -> bytes:
+        """A digest-signed frame with exactly ``header`` as its headerInfo (for
+        headers ``sign_data`` refuses to make).  The signature is over the
+        tbsData as sent, or over the one with ``signed_header`` instead (a
+        frame whose header differs from what was signed)."""
+        cred = self.credentials[signer_id]
+        payload = {"data": {"protocolVersion": 3, "content": ("unsecuredData", codec.encode_pdu(value))}}
+        sent = _oer.encode("ToBeSignedData", {"payload": payload, "headerInfo": header})
+        signed = sent if signed_header is None else _oer.encode("ToBeSignedData", {"payload": payload, "headerInfo": signed_header})
+        r, s = sign_1609(cred.private_key, signed, cred.certificate.coer)
+        return b"\x03\x81\x00" + sent + b"\x80" + cred.hashed_id8 + b"\x80\x80" + r + s
 
     def beacon(self, sender: int, t: int, seq: int, *, signer_id: int | None = None, signer: str = "digest", envelope_time: int | None = None, **overrides: Any) -> bytes:
         value = self.beacon_value(sender, t, seq, **overrides)

@@ -17,8 +17,6 @@ from functools import cache
 from typing import Any
 
 from v2vproto import codec
-from v2vproto.security import _oer
-from v2vproto.security.crypto import sign_1609
 
 from ..model import Case, Step
 from ..protocol import b64encode
@@ -127,29 +125,7 @@ def _with_header_extra(env: Environment, value: tuple[str, dict[str, Any]], sign
     """A digest-signed frame whose headerInfo also carries p2pcdLearningRequest:
     a component the fast path of a parser never sees and a re-encoding of the
     parsed header loses.  Signed over the octets as sent [SEC-011]."""
-    cred = env.credentials[signer_id]
-    payload = codec.encode_pdu(value)
-    tbs = _oer.encode(
-        "ToBeSignedData",
-        {
-            "payload": {"data": {"protocolVersion": 3, "content": ("unsecuredData", payload)}},
-            "headerInfo": {"psid": env.main.psid, "generationTime": t, "p2pcdLearningRequest": b"\x0a\x0b\x0c"},
-        },
-    )
-    r, s = sign_1609(cred.private_key, tbs, cred.certificate.coer)
-    return b"\x03\x81\x00" + tbs + b"\x80" + cred.hashed_id8 + b"\x80\x80" + r + s
-
-
-def _with_header(env: Environment, value: tuple[str, dict[str, Any]], signer_id: int, header: dict[str, Any]) -> bytes:
-    """A digest-signed frame with exactly ``header`` as its headerInfo (for
-    headers ``sign_data`` refuses to make)."""
-    cred = env.credentials[signer_id]
-    tbs = _oer.encode(
-        "ToBeSignedData",
-        {"payload": {"data": {"protocolVersion": 3, "content": ("unsecuredData", codec.encode_pdu(value))}}, "headerInfo": header},
-    )
-    r, s = sign_1609(cred.private_key, tbs, cred.certificate.coer)
-    return b"\x03\x81\x00" + tbs + b"\x80" + cred.hashed_id8 + b"\x80\x80" + r + s
+    return env.sign_header(value, signer_id, {"psid": env.main.psid, "generationTime": t, "p2pcdLearningRequest": b"\x0a\x0b\x0c"})
 
 
 def security_family(env: Environment) -> Iterator[Case]:
@@ -185,7 +161,7 @@ def security_family(env: Environment) -> Iterator[Case]:
     yield _case("PKI-023-a", F, ("PKI-023", "TRU-002", "PKI-020"), "a carried ticket whose issuer signature is broken is rejected", [rx(flip(cf, len(cf) - 67), t, "certificate-signed beacon, one bit of the ticket's signature flipped"), query("neighbors", t)])
     yield _case("TRU-003-a", F, ("TRU-003", "PKI-024", "TIM-004"), "a ticket expired at the generation time is CERTIFICATE_EXPIRED", [rx(env.beacon(EXPIRED_ID, t, 1), t, "beacon of 1005, ticket expired 2025")])
     yield _case("TRU-003-b", F, ("TRU-003", "PKI-024"), "a ticket not yet valid is CERTIFICATE_NOT_YET_VALID", [rx(env.beacon(FUTURE_ID, t, 1), t, "beacon of 1006, ticket valid from 2027")])
-    yield _case("RCV-004-a", F, ("RCV-004", "SEC-005"), "a header without generationTime is INVALID_INPUT", [rx(_with_header(env, env.beacon_value(OPERATOR, t, 1), OPERATOR, {"psid": env.main.psid}), t, "header with psid only"), query("neighbors", t)])
+    yield _case("RCV-004-a", F, ("RCV-004", "SEC-005"), "a header without generationTime is INVALID_INPUT", [rx(env.sign_header(env.beacon_value(OPERATOR, t, 1), OPERATOR, {"psid": env.main.psid}), t, "header with psid only"), query("neighbors", t)])
     yield _case("RCV-001-a", F, ("RCV-001", "RCV-006"), "relevance is checked before the signature: a stale forged frame is too old", [rx(flip(env.beacon(OPERATOR, t, 1, validityMs=5000), 30), t + 2 * S, "forged beacon, 2 s old")])
     yield _case("RCV-001-b", F, ("RCV-001",), "the PSID is checked before the signer: unknown signer under another PSID is UNAUTHORIZED_PSID", [rx(env.sign(env.beacon_value(PEER2, t, 1), PEER2, t, psid=0x20), t, "beacon of unknown 1004 under PSID 0x20")])
     yield _case("RCV-003-a", F, ("RCV-003", "SEC-040"), "another PSID is UNAUTHORIZED_PSID", [rx(env.sign(env.beacon_value(OPERATOR, t, 1), OPERATOR, t, psid=0x20), t, "beacon under PSID 0x20")])
@@ -235,7 +211,7 @@ def relevance_family(env: Environment) -> Iterator[Case]:
     yield _case("RLV-002-d", F, ("RLV-002", "DEG-001"), "a PROPOSE 1.5 s old is within the coordination maximum age: DEGRADE", [rx(env.coordination("propose", OPERATOR, t, 1), t + 1500 * MS, "received 1.5 s after generation"), query("transactions", t + 1500 * MS)], RX_ALL)
     yield _case("RLV-002-e", F, ("RLV-002",), "a PROPOSE 2.5 s old is GENERATION_TIME_TOO_FAR_IN_PAST", [rx(env.coordination("propose", OPERATOR, t, 1), t + 2500 * MS, "received 2.5 s after generation"), query("transactions", t + 2500 * MS)], RX_ALL)
     yield _case("RLV-003-a", F, ("RLV-003",), "a header expiryTime in the past is EXPIRY_TIME_IN_PAST", [rx(env.sign(env.beacon_value(OPERATOR, t, 1), OPERATOR, t, expiry_time=t + 100 * MS), t + 150 * MS, "header expiry 100 ms after generation, received at 150 ms")])
-    yield _case("RLV-004-b", F, ("RLV-004", "SEC-005"), "a header expiryTime equal to generationTime is EXPIRY_TIME_BEFORE_GENERATION_TIME", [rx(_with_header(env, env.beacon_value(OPERATOR, t, 1), OPERATOR, {"psid": env.main.psid, "generationTime": t, "expiryTime": t}), t, "expiryTime = generationTime")])
+    yield _case("RLV-004-b", F, ("RLV-004", "SEC-005"), "a header expiryTime equal to generationTime is EXPIRY_TIME_BEFORE_GENERATION_TIME", [rx(env.sign_header(env.beacon_value(OPERATOR, t, 1), OPERATOR, {"psid": env.main.psid, "generationTime": t, "expiryTime": t}), t, "expiryTime = generationTime")])
     yield _case(
         "RCV-010-a",
         F,
