@@ -137,17 +137,19 @@ def test_psid_permission_and_ssp_format_cases_are_reached_past_the_chain():
     from v2vproto.reasons import Reason
     from v2vproto.security import TrustStore
     from v2vproto.security.pki import issue_ticket
+    from v2vproto.security.time import time64_to_time32
 
     env = environment()
+    at = time64_to_time32(T0)  # validate_chain takes a Time32 [TIM-004]
     store = TrustStore()
     for pki in (env.main, env.wide):
         store.add_anchor(pki.root.certificate)
         store.add_certificate(pki.aa.certificate)
     for sid in (NO_PSID_ID, OTHER_PSIDS_ID, MULTI_PSID_ID, V2_SSP_ID, LONG_SSP_ID):
         cert = env.credentials[sid].certificate
-        assert store.validate_chain(cert, T0).ok, sid
+        assert store.validate_chain(cert, at).ok, sid
         narrow = issue_ticket(env.main, sid, cert.psid_ssps).certificate
-        assert store.validate_chain(narrow, T0).reason is Reason.INCONSISTENT_CHAIN_PERMISSIONS, sid
+        assert store.validate_chain(narrow, at).reason is Reason.INCONSISTENT_CHAIN_PERMISSIONS, sid
     assert env.main.psid not in env.credentials[NO_PSID_ID].certificate.psid_ssps
     assert env.main.psid not in env.credentials[OTHER_PSIDS_ID].certificate.psid_ssps
 
