@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 from functools import cache
 
 import pytest
@@ -21,6 +22,7 @@ from v2vproto.security import (
     ssp_functions,
     ssp_permits,
 )
+from v2vproto.security import _oer
 from v2vproto.security.crypto import private_key_from_seed
 from v2vproto.security.pki import build_pki
 from v2vproto.security.ssp import BASIC_FUNCTIONS, FUNCTIONS, make_ssp_range
@@ -98,6 +100,12 @@ def test_malformed_certificates_are_invalid_certificate():
     implicit[2] = 1  # type: implicit
     with pytest.raises(CertificateError):
         Certificate.from_bytes(bytes(implicit))
+    # no extension component (its octets would follow the key the profile ends toBeSigned with)
+    extended = copy.deepcopy(pki().aircraft[1002].certificate.value)
+    extended["toBeSigned"]["flags"] = (b"\x00", 8)
+    with pytest.raises(CertificateError, match="extension") as info:
+        Certificate.from_bytes(_oer.encode("Certificate", extended))
+    assert info.value.reason == Reason.INVALID_CERTIFICATE and info.value.rule == "PKI-001"
 
 
 @pytest.mark.rule("PKI-002")

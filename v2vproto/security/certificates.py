@@ -245,6 +245,8 @@ class Certificate:
             raise bad(f"verification key: {exc}") from None
         if "region" in tbs:
             raise bad("certificates of this profile carry no region")
+        if coer[3 + issuer_len] & 0x80:  # the extension bit of toBeSigned's preamble
+            raise bad("certificates of this profile carry no toBeSigned extension component")
         if "appPermissions" not in tbs and "certIssuePermissions" not in tbs:
             raise bad("neither appPermissions nor certIssuePermissions present")
         psid_ssps: dict[int, bytes | None] = {}
