@@ -12,7 +12,6 @@ check of one envelope.
 
 from __future__ import annotations
 
-import json
 from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,6 +20,7 @@ from ..reasons import Reason
 from .certificates import Certificate
 from .envelope import SignedFrame, parse_envelope, verify_signature
 from .errors import SecurityError
+from .pki import load_manifest
 from .time import time64_to_time32
 
 __all__ = ["DEFAULT_MAX_CHAIN_LENGTH", "ChainResult", "TrustStore", "Verdict"]
@@ -263,7 +263,7 @@ class TrustStore:
         """A store trusting the root of a ``v2v pki init`` directory and caching
         every other certificate it lists."""
         base = Path(path)
-        manifest = json.loads((base / "pki.json").read_text(encoding="utf-8"))
+        manifest = load_manifest(base)
         store = cls(**kwargs)
         store.add_anchor(Certificate.from_bytes((base / manifest["root"]["certificate"]).read_bytes()))
         for entry in [*manifest.get("cas", []), *manifest.get("aircraft", [])]:
