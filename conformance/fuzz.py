@@ -102,6 +102,9 @@ class Scenario:
     kind: str
     steps: list[Step]
     requires: tuple[str, ...] = ("rx.beacon",)
+    #: (oracle's answer, IUT's answer or None) of each request sent so far,
+    #: reset and configure first (for the reproducer)
+    answers: list[tuple[dict[str, Any], dict[str, Any] | None]] = field(default_factory=list)
 
 
 @dataclass
@@ -463,8 +466,8 @@ def fuzz_iut(
 
 def _run_scenario(iut: Iut, sc: Scenario, configure: dict[str, Any], report: FuzzReport) -> Finding | None:
     oracle = _Oracle()
-    sc_answers: list[tuple[dict[str, Any], dict[str, Any] | None]] = []
-    sc.answers = sc_answers  # type: ignore[attr-defined]  (kept for the reproducer)
+    sc_answers = sc.answers
+    sc_answers.clear()
 
     def send(i: int, request: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any] | Finding]:
         expected = oracle.ask(request)
@@ -524,7 +527,7 @@ def _run_scenario(iut: Iut, sc: Scenario, configure: dict[str, Any], report: Fuz
 def _save(out_dir: Path, report: FuzzReport, sc: Scenario, finding: Finding, configure: dict[str, Any]) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / f"{len(report.findings) + 1:04d}-{finding.kind}-{sc.kind}-s{sc.index}.json"
-    answers = getattr(sc, "answers", [])
+    answers = sc.answers
     setup = answers[:2]
     steps = []
     for i, step in enumerate(sc.steps):
