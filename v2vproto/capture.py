@@ -93,7 +93,6 @@ SUPPORTED_LINKTYPES = {
 _ETH_IPV4 = 0x0800
 _ETH_IPV6 = 0x86DD
 _VLAN_TAGS = (0x8100, 0x88A8, 0x9100)
-_SNAP_WSMP = b"\xaa\xaa\x03\x00\x00\x00\x88\xdc"
 _SNAP_PREFIX = b"\xaa\xaa\x03\x00\x00\x00"
 _MAX_RECORD = 0xFFFF  # scapy reads at most this much of a record (scapy.data.MTU)
 
@@ -384,7 +383,7 @@ def _raw_ip(buf: bytes, off: int, link: _Link, udp_port: int) -> tuple[int, int,
     raise _err(f"IP version {version}", offset=off, not_wsmp=True)
 
 
-def _null(buf: bytes, off: int, link: _Link, udp_port: int, big_endian: bool | None) -> tuple[int, int, bool]:
+def _null(buf: bytes, off: int, link: _Link, udp_port: int, big_endian: bool) -> tuple[int, int, bool]:
     if len(buf) < off + 4:
         raise _err("frame shorter than the loopback header", offset=off)
     raw = buf[off : off + 4]
@@ -424,7 +423,7 @@ def unwrap_link(linktype: int, frame: bytes, *, udp_port: int = WSM_UDP_PORT) ->
     elif linktype in (LINKTYPE_RAW, LINKTYPE_IPV4, LINKTYPE_IPV6):
         start, end, trailing = _raw_ip(frame, 0, link, udp_port)
     elif linktype in (LINKTYPE_NULL, LINKTYPE_LOOP):
-        start, end, trailing = _null(frame, 0, link, udp_port, big_endian=linktype == LINKTYPE_LOOP or None)
+        start, end, trailing = _null(frame, 0, link, udp_port, big_endian=linktype == LINKTYPE_LOOP)
     elif linktype == LINKTYPE_LINUX_SLL:
         start, end, trailing = _sll(frame, 0, link, udp_port, 1)
     elif linktype == LINKTYPE_LINUX_SLL2:
@@ -526,7 +525,8 @@ class CaptureReader:
                 raise CaptureTruncated(f"{self.name}: file ends inside the capture header ({exc})", offset=0, records=0) from None
             raise CaptureError(f"{self.name}: unreadable capture header ({exc})") from None
         self.linktype: int | None = getattr(self._reader, "linktype", None)
-        self._tsresol = 1_000_000_000 if getattr(self._reader, "nano", False) else 1_000_000
+        #: nanoseconds per tick of a pcap record's sub-second field
+        self._pcap_tick_ns = 1 if getattr(self._reader, "nano", False) else 1000
 
     # context manager / closing
     def __enter__(self) -> "CaptureReader":
@@ -558,7 +558,7 @@ class CaptureReader:
                 yield CaptureCorrupt(f"{self.name}: unreadable record after {index} record(s): {exc}", offset=last_end, records=index)
                 return
             if self.format == "pcap":
-                ts_ns = meta.sec * 1_000_000_000 + meta.usec * (1 if self._tsresol == 1_000_000_000 else 1000)
+                ts_ns = meta.sec * 1_000_000_000 + meta.usec * self._pcap_tick_ns
                 caplen, wirelen, linktype, comments, ifname = meta.caplen, meta.wirelen, self.linktype, None, None
                 if len(raw) < min(caplen, _MAX_RECORD):
                     yield CaptureTruncated(
