@@ -15,7 +15,7 @@ from functools import cache
 from typing import Any
 
 from ..model import Case, Step
-from .env import IUT_ID, PEER2, T0, environment
+from .env import IUT_ID, PEER2, _pem, environment
 from .families import FAMILIES
 from .txchecks import check_trigger
 
@@ -44,10 +44,7 @@ def configure_for_receiver() -> dict[str, Any]:
     env = environment()
     fields = env.configure(config_parameters())
     me = env.credentials[PEER2]
-    fields["identity"] = {**fields["identity"], "stationId": PEER2, "certificate": b64encode(me.certificate.coer)}
-    from .env import _pem
-
-    fields["identity"]["privateKey"] = _pem(me)
+    fields["identity"] = {"stationId": PEER2, "certificate": b64encode(me.certificate.coer), "privateKey": _pem(me)}
     fields["certificates"].append(b64encode(env.credentials[IUT_ID].certificate.coer))
     return fields
 
@@ -126,6 +123,3 @@ def coverage() -> dict[str, Any]:
         "unknown": sorted(unknown),
         "summary": {"rules": len(by_rule), "covered": len(by_rule) - len(uncovered), "uncovered": len(uncovered), "cases": len(cases)},
     }
-
-
-

@@ -27,10 +27,8 @@ Problem = tuple[str, str]
 
 
 def _decoded(frames: list[bytes]) -> list[tuple[Any, tuple[str, dict[str, Any]]]]:
-    out = []
-    for f in frames:
-        out.append((parse_envelope(f), decode_pdu(parse_envelope(f).payload)))
-    return out
+    envelopes = [parse_envelope(f) for f in frames]
+    return [(sf, decode_pdu(sf.payload)) for sf in envelopes]
 
 
 def _count(step: Step, frames: list[bytes], state: dict[str, Any]) -> list[Problem]:
