@@ -78,6 +78,11 @@ def test_verify_rejects_a_tampered_frame_with_its_reason(pki, capsys, tmp_path):
     assert main(["verify", str(g), "--pki", str(pki), "--json"]) == 1
     r = json.loads(capsys.readouterr().out)
     assert r["verdict"] == "REJECT" and r["reason"] == "INVALID_INPUT" and r["rule"] == "SEC-002"
+    # a line that is not hex: the same record shape, the registry's code
+    g.write_text("abc\n")
+    assert main(["verify", str(g), "--hex", "--pki", str(pki), "--json"]) == 1
+    bad = json.loads(capsys.readouterr().out)
+    assert (bad["reason"], bad["code"], bad["rule"]) == ("INVALID_INPUT", 100, "SEC-002") and set(bad) == set(r)
 
 
 @pytest.mark.rule("SEC-031")
@@ -117,7 +122,8 @@ def test_user_errors_are_one_line_not_tracebacks(tmp_path, capsys):
     e = capsys.readouterr().err
     assert "error:" in e and "Traceback" not in e
     assert main(["verify", "-", "--pki", str(tmp_path / "none")]) == 2
-    assert "Traceback" not in capsys.readouterr().err
+    e = capsys.readouterr().err
+    assert "pki.json" in e and "[PKI-031]" in e and "Traceback" not in e
 
 
 @pytest.mark.rule("SEC-030")

@@ -47,6 +47,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..reasons import Reason
     from ..security import TrustStore
     from ..security.errors import SecurityError
     from .cmd_decode import iter_frames
@@ -64,7 +65,8 @@ def run(args: argparse.Namespace) -> int:
         seen += 1
         record: dict[str, Any] = {"frame": frame.index}
         if frame.data is None:
-            record.update(verdict="REJECT", reason="INVALID_INPUT", code=100, rule="SEC-002", detail=frame.error)
+            bad = Reason.INVALID_INPUT
+            record.update(verdict="REJECT", reason=bad.name, code=int(bad), rule="SEC-002", detail=frame.error, signer=None, stationId=None)
         else:
             v = store.verify_frame(frame.data)
             record.update(
