@@ -138,8 +138,6 @@ MISBEHAVING = textwrap.dedent(
                 sys.exit(3)
             if mode == "hang":
                 time.sleep(60)
-            if mode == "slow":
-                pass
             if mode == "garbage":
                 sys.stdout.write("this is not json\\n"); sys.stdout.flush(); continue
         sys.stdout.write(json.dumps(iut.handle(req)) + "\\n"); sys.stdout.flush()
