@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import html
 import json
+import socket
 import time
 import xml.etree.ElementTree as ET
 from collections import defaultdict
@@ -92,9 +93,7 @@ def render_junit(run: RunResult) -> bytes:
     for r in run.results:
         by_family[r.family].append(r)
     root = ET.Element("testsuites", name="v2vproto conformance", time=f"{run.duration:.3f}")
-    totals = defaultdict(int)
-    import socket
-
+    totals: dict[str, int] = defaultdict(int)
     host = socket.gethostname() or "localhost"
     for index, (family, results) in enumerate(by_family.items()):
         counts = {
