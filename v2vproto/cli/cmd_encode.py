@@ -92,11 +92,16 @@ def run(args: argparse.Namespace) -> int:
         obj = codec.to_json(args.type, value)
         write_output(args.output, (json.dumps(obj, indent=2) + "\n").encode(), force=args.force)
         return ExitCode.OK
-    data = codec.application().encode(args.type, value)
+    write_encoded(args, codec.application().encode(args.type, value))
+    return ExitCode.OK
+
+
+def write_encoded(args: argparse.Namespace, data: bytes) -> None:
+    """Write ``data`` to ``args.output``: raw bytes with ``--binary`` (never to
+    a terminal), otherwise one line of hex."""
     if args.binary:
         if args.output == "-" and sys.stdout.isatty():
             raise CliError("refusing to write binary to a terminal; use -o FILE or drop --binary")
         write_output(args.output, data, force=args.force)
     else:
         write_output(args.output, (data.hex() + "\n").encode(), force=args.force)
-    return ExitCode.OK

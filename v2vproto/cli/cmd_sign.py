@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import sys
 
-from ._common import CliError, ExitCode, emit_json, write_output
+from ._common import CliError, ExitCode, emit_json
 
 HELP = "sign a message (JSON) into an IEEE 1609.2 frame"
 
@@ -65,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
     from .. import codec
     from ..security import DEFAULT_PSID, load_credential, parse_envelope, sign_data
     from ..security.errors import SecurityError
-    from .cmd_encode import _load_value
+    from .cmd_encode import _load_value, write_encoded
 
     ns = argparse.Namespace(example=args.example, input=args.input, type="V2vPdu")
     value = _load_value(ns)
@@ -88,10 +87,6 @@ def run(args: argparse.Namespace) -> int:
     )
     if args.json:
         emit_json({"frame": frame.hex(), "length": len(frame), "envelope": parse_envelope(frame).describe()})
-    elif args.binary:
-        if args.output == "-" and sys.stdout.isatty():
-            raise CliError("refusing to write binary to a terminal; use -o FILE or drop --binary")
-        write_output(args.output, frame, force=args.force)
     else:
-        write_output(args.output, (frame.hex() + "\n").encode(), force=args.force)
+        write_encoded(args, frame)
     return ExitCode.OK
