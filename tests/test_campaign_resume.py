@@ -103,6 +103,16 @@ def test_a_failing_cell_is_an_error_row_not_a_crash(tmp_path):
     assert run_campaign(bad, path, LocalBackend(1), retry_errors=True).ran == len(bad)
 
 
+def test_cli_dry_run_shows_what_a_run_would_skip(tmp_path, capsys):
+    text = TINY.replace("density = [100, 200]", "density = [5000]").replace("auth = [true, false]", "auth = [true]")
+    c, path = write_spec(tmp_path, text), tmp_path / "r.csv"
+    run_campaign(parse_spec(text), path, LocalBackend(1))  # every cell an error row
+    for extra, done in (([], True), (["--retry-errors"], False)):
+        assert main(["campaign", "run", str(c), "-o", str(path), "--dry-run", "--json", *extra]) == 0
+        cells = json.loads(capsys.readouterr().out)["cells"]
+        assert cells and all(x["done"] is done for x in cells), (extra, cells)
+
+
 # -- the command line ---------------------------------------------------------------
 
 

@@ -247,15 +247,17 @@ def run_run(args: argparse.Namespace) -> int:
 
 
 def _dry_run(spec: Any, output: str, args: argparse.Namespace) -> int:
-    from ..campaign.results import ResultsError, read_results
+    from ..campaign.results import ResultsError, Resume, read_results
 
     done: set[str] = set()
     if Path(output).exists():
         try:
-            _, rows = read_results(output)
+            _, rows = read_results(output, dedupe=False)
         except ResultsError as exc:
             raise CliError(str(exc)) from None
-        done = {r["cell"] for r in rows if r["spec"] == spec.fingerprint() or args.force}
+        # what a run would skip (Resume.done: --retry-errors runs error rows again)
+        mine = [r for r in rows if r["spec"] == spec.fingerprint() or args.force]
+        done = Resume(rows=mine).done(retry_errors=args.retry_errors)
     cells = spec.cells()
     if args.json:
         emit_json({
