@@ -132,11 +132,8 @@ class Codec:
         self._fast_enc: dict[str, Any] = {}
 
     def _fast_path(self, table: dict[str, Any], type_name: str, build: Any) -> Any:
-        """The generated fast function for ``type_name`` (None: not available)."""
-        try:
-            return table[type_name]
-        except KeyError:
-            pass
+        """Generate and remember in ``table`` the fast function for
+        ``type_name`` (None: not available); callers look in ``table`` first."""
         fn = None
         compiled = self.spec._types.get(type_name)
         if compiled is not None:
