@@ -82,7 +82,8 @@ def test_freshness_and_degrade_answers():
     for cid in ("RLV-001-b", "RLV-001-c"):
         assert rx_answers(cid)[0]["reason"] == "GENERATION_TIME_TOO_FAR_IN_FUTURE"
     assert rx_answers("RLV-002-b")[0]["reason"] == "GENERATION_TIME_TOO_FAR_IN_PAST"
-    assert rx_answers("DEG-001-a")[0] | {} == {**rx_answers("DEG-001-a")[0], "verdict": "DEGRADE", "reason": "DEGRADED_PAST_DEADLINE"}
+    late = rx_answers("DEG-001-a")[0]
+    assert (late["verdict"], late["reason"]) == ("DEGRADE", "DEGRADED_PAST_DEADLINE")
     spoof = rx_answers("DEG-003-a")[0]
     assert (spoof["verdict"], spoof["authority"]) == ("DEGRADE", "none")
     assert rx_answers("DEG-006-a")[0]["reason"] == "DEGRADED_SPOOFING_SUSPECTED"
