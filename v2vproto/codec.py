@@ -123,7 +123,7 @@ class Codec:
     """One ASN.1 encoding over a set of modules; compiled on first use."""
 
     def __init__(self, files: tuple[str, ...], codec: str, rule_prefix: str) -> None:
-        self._files = [str(resource_path("asn1", name)) for name in files]
+        self._files = tuple(str(resource_path("asn1", name)) for name in files)
         self._codec = codec
         self._rule_prefix = rule_prefix
         #: Use the generated fast path (UPER only); asn1tools stays the reference.
@@ -150,11 +150,11 @@ class Codec:
 
     @property
     def spec(self) -> Any:
-        return _compile(tuple(self._files), self._codec)
+        return _compile(self._files, self._codec)
 
     @property
     def jer(self) -> Any:
-        return _compile(tuple(self._files), "jer")
+        return _compile(self._files, "jer")
 
     @property
     def types(self) -> dict[str, Any]:
@@ -227,7 +227,7 @@ class Codec:
         except Exception as exc:
             path, reason = _split_asn1tools_error(exc, type_name)
             raise DecodeError(reason, type_name=type_name, path=path, rule="ENC-002") from None
-        unknown = _unknown_extension(value, type_name, enumerations=not _has_null(tuple(self._files)))
+        unknown = _unknown_extension(value, type_name, enumerations=not _has_null(self._files))
         if unknown is not None:
             raise DecodeError(
                 "an extension value this implementation does not know (a CHOICE alternative or "
