@@ -160,8 +160,7 @@ def test_broken_link_unknown_issuer():
 
 @pytest.mark.rule("PKI-023")
 def test_broken_link_bad_signature():
-    # an impostor CA with the real AA's... no: a ticket whose issuer digest names the AA
-    # but which another key signed
+    # a ticket whose issuer digest names the AA but which another key signed
     impostor = Credential(pki().aa.certificate, key("impostor"))
     t = ticket(impostor)
     check(store().validate_chain(t.certificate, AT), Reason.CRYPTO_VERIFICATION_FAILURE, "PKI-023")
