@@ -63,18 +63,23 @@ def make_ssp(functions: Iterable[str]) -> bytes:
     return bytes((SSP_VERSION, bitmap))
 
 
+def _bitmap(ssp: bytes | None) -> int:
+    """The function bitmap of an SSP; 0 (nothing) for a missing SSP or one of
+    another length or version [PKI-012]."""
+    if not ssp or len(ssp) != 2 or ssp[0] != SSP_VERSION:
+        return 0
+    return ssp[1]
+
+
 def ssp_functions(ssp: bytes | None) -> frozenset[str]:
     """The functions an SSP grants (empty for a missing or unknown-version SSP)."""
-    if not ssp or len(ssp) != 2 or ssp[0] != SSP_VERSION:
-        return frozenset()
-    return frozenset(name for name in FUNCTIONS if ssp[1] & _bit(name))
+    bitmap = _bitmap(ssp)
+    return frozenset(name for name in FUNCTIONS if bitmap & _bit(name))
 
 
 def ssp_permits(ssp: bytes | None, function_name: str) -> bool:
     """Whether an SSP grants the coordination function ``function_name``."""
-    if not ssp or len(ssp) != 2 or ssp[0] != SSP_VERSION:
-        return False
-    return bool(ssp[1] & _bit(function_name))
+    return bool(_bitmap(ssp) & _bit(function_name))
 
 
 def make_ssp_range(allowed: Iterable[str]) -> tuple[bytes, bytes]:
