@@ -49,7 +49,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run_init(args: argparse.Namespace) -> int:
     from ..security import pki as pki_mod
     from ..security.errors import SecurityError
-    from ..security.time import iso_to_time64
+    from ..security.time import iso_to_time64, time64_to_time32
 
     if not 1 <= args.aircraft <= 1000:
         raise CliError("--aircraft must be between 1 and 1000")
@@ -66,7 +66,7 @@ def run_init(args: argparse.Namespace) -> int:
             start = int(args.start)
         else:
             try:
-                start = iso_to_time64(args.start) // 1_000_000
+                start = time64_to_time32(iso_to_time64(args.start))
             except ValueError as exc:
                 raise CliError(f"--start: {exc}") from None
     kwargs = {}
