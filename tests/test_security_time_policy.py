@@ -24,6 +24,18 @@ def test_epoch_and_leap_seconds():
         t.unix_to_time64(0)
 
 
+@pytest.mark.rule("TIM-002")
+def test_the_wireshark_plugin_mirrors_the_leap_second_table():
+    # Lua cannot read LEAP_SECONDS, so the plugin keeps a copy; it must not drift
+    import re
+    from pathlib import Path
+
+    lua = (Path(__file__).resolve().parent.parent / "tools" / "wireshark" / "v2vproto.lua").read_text(encoding="utf-8")
+    (table,) = re.findall(r"^local LEAPS = \{(.*)\}$", lua, flags=re.M)
+    pairs = [(int(u), int(n)) for u, n in re.findall(r"\{\s*(\d+),\s*(\d+)\s*\}", table)]
+    assert pairs == [(u, i + 1) for i, u in enumerate(t.LEAP_SECONDS)]
+
+
 @pytest.mark.rule("TIM-001", "TIM-002")
 @pytest.mark.parametrize("unix", [t.EPOCH_UNIX, 1_136_073_600, 1_230_767_999, 1_483_228_800, 1_767_225_600.25])
 def test_round_trips(unix):
