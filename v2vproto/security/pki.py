@@ -36,7 +36,7 @@ from .certificates import Certificate, Credential, group_permissions, issue_cert
 from .crypto import private_key_from_seed
 from .envelope import DEFAULT_PSID
 from .errors import SecurityError
-from .ssp import ALL_FUNCTIONS, BASIC_FUNCTIONS, FUNCTIONS, SSP_VERSION, make_ssp
+from .ssp import ALL_FUNCTIONS, BASIC_FUNCTIONS, FUNCTIONS, SSP_VERSION, make_ssp, ssp_functions
 from .time import unix_to_time32
 
 __all__ = [
@@ -262,12 +262,14 @@ def _write(base: Path, built: BuiltPki) -> PkiInfo:
         }
     for sid, cred in aircraft.items():
         entry = write(f"aircraft/{sid}", cred)
+        ssp = cred.certificate.psid_ssps[psid]  # what the ticket grants, read back from it
+        granted = ssp_functions(ssp)
         manifest["aircraft"].append(
             {
                 "stationId": sid,
                 "operator": sid in ops,
-                "functions": [f for f in FUNCTIONS if f in (ALL_FUNCTIONS if sid in ops else BASIC_FUNCTIONS)],
-                "ssp": make_ssp(ALL_FUNCTIONS if sid in ops else BASIC_FUNCTIONS).hex(),
+                "functions": [f for f in FUNCTIONS if f in granted],
+                "ssp": ssp.hex(),
                 "issuer": aa.hashed_id8.hex(),
                 "validity": list(cred.certificate.validity),
                 **entry,
