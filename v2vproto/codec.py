@@ -372,6 +372,7 @@ def _has_null(files: tuple[str, ...]) -> bool:
 def _compile(files: tuple[str, ...], codec: str) -> Any:
     compiled = asn1tools.compile_files(list(files), codec, cache_dir=_cache_dir())
     _fix_named_bit_defaults(compiled)
+    _has_null(files)  # parsed here, with the compile, not on the first slow decode
     return compiled
 
 
