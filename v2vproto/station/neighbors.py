@@ -143,6 +143,11 @@ class NeighborTable:
             evicted.append(entries.popitem(last=False)[1])
         return evicted
 
+    def first(self) -> NeighborEntry | None:
+        """The least recently heard neighbor (the next to expire), or None."""
+        entries = self._entries
+        return next(iter(entries.values())) if entries else None
+
     def next_deadline(self) -> int | None:
         """When the least recently heard neighbor expires."""
         if not self._entries:

@@ -125,6 +125,7 @@ class ReferenceStation:
         self._neighbors = NeighborTable(us.neighbor_expiry, config.max_neighbors)
         self._tx = TransactionTable(us.transaction_retention, config.max_transactions)
         self._last_purge: int | None = None
+        self._purge_interval = us.replay_window // 4
         self._pending: list[Event] = []
         #: signature verifications performed (for the cost rule [RCV-006])
         self.verify_count = 0
@@ -197,17 +198,28 @@ class ReferenceStation:
     def _fire(self, now: int) -> list[Event]:
         events = self._pending
         self._pending = []
-        for tx in self._tx.due(now):
-            if tx.state in TERMINAL or tx.deadline > now:
-                continue
-            prev = tx.state
-            tx.state = transition(prev, TxInput.TIMEOUT if prev is TxState.PROPOSED else TxInput.VALIDITY_END, Role.TIMER)
-            tx.end = "expired"
-            self._tx.ended(tx, now)
-            events.append(InteractionExpired(tx.key, prev.value))
-        for entry in self._neighbors.expire(now):
-            events.append(NeighborExpired(entry.station_id, entry.last_heard))
-        if self._last_purge is None or now - self._last_purge >= self.config.us.replay_window // 4:
+        # Fast paths (receive runs this on every frame): the heap's top is the
+        # earliest deadline held (a stale one only makes it earlier), and the
+        # table's first neighbor the first to expire, so when neither is due
+        # there is nothing to fire -- exactly what due() / expire() would find.
+        txs = self._tx
+        heap = txs._heap
+        if heap and heap[0][0] <= now:
+            for tx in txs.due(now):
+                if tx.state in TERMINAL or tx.deadline > now:
+                    continue
+                prev = tx.state
+                tx.state = transition(prev, TxInput.TIMEOUT if prev is TxState.PROPOSED else TxInput.VALIDITY_END, Role.TIMER)
+                tx.end = "expired"
+                txs.ended(tx, now)
+                events.append(InteractionExpired(tx.key, prev.value))
+        nbs = self._neighbors
+        first = nbs.first()
+        if first is not None and first.last_heard + nbs.expiry_us <= now:
+            for entry in nbs.expire(now):
+                events.append(NeighborExpired(entry.station_id, entry.last_heard))
+        last_purge = self._last_purge
+        if last_purge is None or now - last_purge >= self._purge_interval:
             self._replay.purge(now)
             self._seq.purge(now)
             self._tx.purge(now)
