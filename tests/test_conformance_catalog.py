@@ -168,3 +168,52 @@ def test_psid_permission_and_ssp_format_cases_are_reached_past_the_chain():
         assert q["transactions"] == [], cid
     uncovered = coverage()["uncovered"]
     assert not {"TRU-004", "SEC-032", "PKI-012"} & set(uncovered)
+
+
+@pytest.mark.rule("ENC-007", "ENC-004", "PKI-025")
+def test_undecodable_payloads_and_an_overlong_chain_are_rejected():
+    """The payloads of ENC-007-a/-b and ENC-004-a are authentic frames whose
+    only fault is their UPER; PKI-025-a's chain is valid but for its length.
+    Their answers are the oracle's; here they are checked by hand."""
+    import copy
+
+    from conformance.cases.env import DEEP_CHAIN_ID, OPERATOR, T0, environment
+    from conformance.cases.families import LATER_OPERATING_STATE, UNKNOWN_MESSAGE_ALTERNATIVE, WIDE_WAYPOINTS, _edited_module, _uper_pdu
+    from v2vproto import codec
+    from v2vproto.codec import DecodeError
+    from v2vproto.reasons import Reason
+    from v2vproto.security import TrustStore
+    from v2vproto.security.time import time64_to_time32
+
+    for cid in ("ENC-007-a", "ENC-007-b", "ENC-004-a"):
+        (answer,) = rx_answers(cid)
+        assert (answer["verdict"], answer["reason"]) == ("REJECT", "INVALID_PAYLOAD"), cid
+        assert all(not s.expected.get("neighbors") for s in CASES[cid].steps if s.op == "query"), cid
+    assert rx_answers("ENC-007-a", "check")[0]["verdict"] == "ACCEPT"  # the receiver goes on
+
+    # the crafted encodings are what they say: the edited modules encode a
+    # valid beacon byte for byte as the real one does, and the real codec
+    # refuses the crafted payloads
+    env = environment()
+    value = env.beacon_value(OPERATOR, T0, 1)
+    for edit in (WIDE_WAYPOINTS, LATER_OPERATING_STATE):
+        assert _uper_pdu(_edited_module(*edit), value) == codec.encode_pdu(value)
+    kind, body = copy.deepcopy(value)
+    body["intent"]["waypoints"] = body["intent"]["waypoints"] * 4  # 8 waypoints: the bound
+    assert _uper_pdu(_edited_module(*WIDE_WAYPOINTS), (kind, body)) == codec.encode_pdu((kind, body))
+    for payload in (UNKNOWN_MESSAGE_ALTERNATIVE,):
+        with pytest.raises(DecodeError):
+            codec.decode_pdu(payload)
+
+    (answer,) = rx_answers("PKI-025-a")
+    assert (answer["verdict"], answer["reason"]) == ("REJECT", "CHAIN_WAS_TOO_LONG")
+    ticket = env.credentials[DEEP_CHAIN_ID].certificate
+    at = time64_to_time32(T0)
+    for length, reason in ((3, Reason.CHAIN_WAS_TOO_LONG), (4, Reason.OK)):
+        store = TrustStore(max_chain_length=length)
+        store.add_anchor(env.deep_root.certificate)
+        for ca in env.deep_cas:
+            store.add_certificate(ca.certificate)
+        result = store.validate_chain(ticket, at)
+        assert result.reason is reason, length  # only the length is wrong with it
+    assert not {"ENC-007", "ENC-004", "PKI-025"} & set(coverage()["uncovered"])

@@ -23,7 +23,13 @@ Stations:
   **1012** one whose SSP for ours is of version 2 (`02 FF`) and **1013** one
   whose SSP for ours is three octets long (`01 F9 00`).  Their chains
   validate, so what refuses them is the PSID permission [SEC-032], [TRU-004]
-  or the SSP [PKI-012], not the chain.
+  or the SSP [PKI-012], not the chain;
+* the *deep* PKI (a trusted root, a CA, a subordinate authorization CA)
+  issues **1014** a ticket whose chain is four certificates long.  Every
+  certificate's permissions, chain-length bounds and validity are within its
+  issuer's, so the only thing wrong with it is the length: one more than the
+  trust store's default maximum of 3 [PKI-025].  Both CAs are known
+  certificates (configure), so the chain is found whole.
 """
 
 from __future__ import annotations
@@ -44,7 +50,7 @@ from v2vproto.security.time import iso_to_time64, ms_to_time64, time64_to_time32
 
 from ..protocol import b64encode
 
-__all__ = ["IUT_ID", "OPERATOR", "OTHER_PSIDS", "PEER", "PEER2", "T0", "Environment", "environment"]
+__all__ = ["DEEP_CHAIN_ID", "IUT_ID", "OPERATOR", "OTHER_PSIDS", "PEER", "PEER2", "T0", "Environment", "environment"]
 
 #: The suite's time origin: 2026-06-01T12:00:00Z as Time64 (µs).
 T0 = ms_to_time64(messages.EXAMPLE_TIME_MS)
@@ -64,6 +70,7 @@ OTHER_PSIDS_ID = 1010
 MULTI_PSID_ID = 1011
 V2_SSP_ID = 1012
 LONG_SSP_ID = 1013
+DEEP_CHAIN_ID = 1014
 
 #: PSIDs other than the protocol's that the wide PKI's CA may issue.
 OTHER_PSIDS = (0x20, 0x21)
@@ -90,6 +97,9 @@ class Environment:
     credentials: dict[int, Credential]
     rogue_credentials: dict[int, Credential] = field(default_factory=dict)
     wide: BuiltPki | None = None
+    #: the deep PKI's root (a trust anchor) and its two CAs (known certificates)
+    deep_root: Credential | None = None
+    deep_cas: tuple[Credential, ...] = ()
 
     # -- configure ------------------------------------------------------------
     def configure(self, parameters: dict[str, Any], time: int = T0) -> dict[str, Any]:
@@ -99,6 +109,9 @@ class Environment:
         if self.wide is not None:
             anchors.append(self.wide.root)
             known.append(self.wide.aa)
+        if self.deep_root is not None:
+            anchors.append(self.deep_root)
+            known += list(self.deep_cas)
         # 1004's ticket is not known in advance: it must be learnt from a
         # certificate-signed frame [SEC-031]
         known += [c for sid, c in sorted(self.credentials.items()) if sid not in (IUT_ID, PEER2)]
@@ -255,4 +268,68 @@ def environment() -> Environment:
         (LONG_SSP_ID, {psid: bytes((1, 0xF9, 0x00))}),
     ):
         creds[sid] = issue_ticket(wide, sid, perms)
-    return Environment(main, expired, future, rogue, creds, {OPERATOR: rogue.aircraft[OPERATOR]}, wide)
+    deep_root, deep_cas, creds[DEEP_CHAIN_ID] = _deep_chain(psid, main.start)
+    return Environment(main, expired, future, rogue, creds, {OPERATOR: rogue.aircraft[OPERATOR]}, wide, deep_root, deep_cas)
+
+
+def _deep_chain(psid: int, start: int) -> tuple[Credential, tuple[Credential, Credential], Credential]:
+    """root -> CA -> authorization CA -> ticket of 1014: a chain of four
+    certificates that is valid in every other respect [PKI-025].
+
+    The root allows exactly three certificates below it (minChainLength 3),
+    the CA two (minChainLength 2), the authorization CA one (the default);
+    each may issue the PSID, the ticket grants it with the basic functions,
+    and each validity lies within its issuer's.  Under a trust store of
+    maximum chain length 4 the chain validates; under the default 3 it is
+    CHAIN_WAS_TOO_LONG."""
+    from v2vproto.security.certificates import group_permissions
+    from v2vproto.security.crypto import private_key_from_seed
+
+    seed = SEED + "-deep"
+    root_key = private_key_from_seed(seed, "root")
+    root = Credential(
+        issue_certificate(
+            subject_key=root_key.public_key(),
+            issuer=None,
+            self_key=root_key,
+            start=start,
+            duration=("years", 10),
+            name="v2vproto deep test root CA",
+            cert_issue_permissions=[group_permissions({psid: None}, min_chain_length=3)],
+        ),
+        root_key,
+    )
+    ca_key = private_key_from_seed(seed, "ca")
+    ca = Credential(
+        issue_certificate(
+            subject_key=ca_key.public_key(),
+            issuer=root,
+            start=start,
+            duration=("years", 8),
+            name="v2vproto deep test intermediate CA",
+            cert_issue_permissions=[group_permissions({psid: None}, min_chain_length=2)],
+        ),
+        ca_key,
+    )
+    aa_key = private_key_from_seed(seed, "aa")
+    aa = Credential(
+        issue_certificate(
+            subject_key=aa_key.public_key(),
+            issuer=ca,
+            start=start,
+            duration=("years", 5),
+            name="v2vproto deep test authorization CA",
+            cert_issue_permissions=[group_permissions({psid: None})],
+        ),
+        aa_key,
+    )
+    key = private_key_from_seed(seed, f"aircraft-{DEEP_CHAIN_ID}")
+    ticket = issue_certificate(
+        subject_key=key.public_key(),
+        issuer=aa,
+        start=start,
+        duration=("years", 2),
+        station_id=DEEP_CHAIN_ID,
+        app_permissions={psid: make_ssp(BASIC_FUNCTIONS)},
+    )
+    return root, (ca, aa), Credential(ticket, key)

@@ -22,6 +22,7 @@ from ..model import Case, Step
 from ..protocol import b64encode
 from .env import (
     BAD_SSP_ID,
+    DEEP_CHAIN_ID,
     EXPIRED_ID,
     FUTURE_ID,
     IUT_ID,
@@ -74,6 +75,47 @@ def flip(frame: bytes, index: int, mask: int = 0x01) -> bytes:
     return bytes(b)
 
 
+@cache
+def _edited_module(old: str, new: str) -> Any:
+    """The application module, UPER, with one textual edit: the encoder of a
+    module this suite's codec refuses to be, to make payloads it cannot make."""
+    import asn1tools
+
+    from v2vproto._resources import resource_path
+
+    text = resource_path("asn1", "V2V-Tactical.asn").read_text(encoding="utf-8")
+    if text.count(old) != 1:
+        raise RuntimeError(f"the module no longer contains {old!r} exactly once")
+    return asn1tools.compile_string(text.replace(old, new), "uper")
+
+
+#: Intent.waypoints widened from SIZE (0..8) to SIZE (0..15): both ranges need
+#: a 4-bit length determinant (X.691 11.9.3.3: 9 or 16 values), so for up to 8
+#: waypoints the encoding is byte for byte the real module's, and 9 waypoints
+#: are encoded exactly as if the bound did not exist [ENC-004].
+WIDE_WAYPOINTS = ("waypoints   SEQUENCE (SIZE (0..8)) OF Waypoint,", "waypoints   SEQUENCE (SIZE (0..15)) OF Waypoint,")
+#: OperatingState with one extension addition, futureState, after its marker:
+#: what a later version of the module could send.  A version-1 decoder reads
+#: the extension bit set and extension index 0, which it does not define
+#: [ENC-007].
+LATER_OPERATING_STATE = (
+    "nominal, degraded, contingency, emergency, holding, landing, takeoff, ...\n",
+    "nominal, degraded, contingency, emergency, holding, landing, takeoff, ..., futureState\n",
+)
+
+#: A V2vPdu whose V2vMessage is an extension alternative no version defines
+#: (UPER, X.691 23): ``01`` protocolVersion 1 (8 bits); ``80`` = bit 1 the
+#: CHOICE's extension bit (set), bit 0 "normally small number" (index < 64),
+#: then 6 bits 000000, extension alternative index 0 (the module has none);
+#: ``01`` the open type's length determinant (one octet); ``00`` its content.
+#: Four whole octets, no padding bits [ENC-007].
+UNKNOWN_MESSAGE_ALTERNATIVE = bytes.fromhex("01800100")
+
+
+def _uper_pdu(module: Any, value: tuple[str, dict[str, Any]]) -> bytes:
+    return bytes(module.encode("V2vPdu", {"protocolVersion": 1, "message": value}))
+
+
 _Builder = Callable[[Environment], Iterator[Case]]
 
 
@@ -116,6 +158,37 @@ def codec_family(env: Environment) -> Iterator[Case]:
     kind, body = env.coordination_value("propose", OPERATOR, t, 1)
     del body["parameters"]
     yield _case("MSG-035-a", F, ("MSG-035",), "a PROPOSE without parameters is INCONSISTENT_PAYLOAD", [rx(env.sign((kind, body), OPERATOR, t), t, "PROPOSE without parameters"), query("transactions", t)], coord)
+    # payloads the codec refuses to encode, made deliberately and signed by a
+    # known ticket (digest signer, fresh): only their UPER is wrong
+    yield _case(
+        "ENC-007-a",
+        F,
+        ("ENC-007", "ENC-002", "RCV-007"),
+        "a V2vMessage of an unknown extension alternative is a decode error, not an empty message",
+        [rx(env.sign(UNKNOWN_MESSAGE_ALTERNATIVE, OPERATOR, t), t, "authentic frame, V2vPdu 01 80 01 00 (extension alternative 0)"), query("neighbors", t), after()],
+    )
+    kind, body = env.beacon_value(OPERATOR, t, 1)
+    body["operatingState"] = "futureState"
+    later = _uper_pdu(_edited_module(*LATER_OPERATING_STATE), (kind, body))
+    yield _case(
+        "ENC-007-b",
+        F,
+        ("ENC-007", "RCV-007"),
+        "an unknown extension value of an ENUMERATED (operatingState) is a decode error, never a default",
+        [rx(env.sign(later, OPERATOR, t), t, "authentic beacon whose operatingState is extension value 0 (a later version's)"), query("neighbors", t)],
+    )
+    kind, body = env.beacon_value(OPERATOR, t, 1)
+    position = body["intent"]["waypoints"][0]["position"]
+    horizon = body["intent"]["horizonMs"]
+    body["intent"]["waypoints"] = [{"timeOffsetMs": horizon * (i + 1) // 9, "position": position} for i in range(9)]
+    oversize = _uper_pdu(_edited_module(*WIDE_WAYPOINTS), (kind, body))
+    yield _case(
+        "ENC-004-a",
+        F,
+        ("ENC-004", "RCV-007"),
+        "nine intent waypoints (SIZE 0..8) are refused on decode",
+        [rx(env.sign(oversize, OPERATOR, t), t, "authentic beacon with 9 waypoints in time order (length determinant 9)"), query("neighbors", t)],
+    )
 
 
 # -- security ------------------------------------------------------------------------
@@ -180,6 +253,13 @@ def security_family(env: Environment) -> Iterator[Case]:
     yield _case("TRU-004-b", F, ("TRU-004", "PKI-022"), "a ticket that grants the PSID among others is ACCEPTed", [rx(env.beacon(MULTI_PSID_ID, t, 1), t, "beacon of 1011, whose ticket grants our PSID and 0x20"), query("neighbors", t)])
     yield _case("SEC-032-a", F, ("SEC-032", "SEC-021", "TRU-004"), "a carried ticket whose appPermissions hold other PSIDs only is UNAUTHORIZED_PSID", [rx(env.beacon(OTHER_PSIDS_ID, t, 1, signer="certificate"), t, "certificate-signed beacon of 1010; its ticket grants PSIDs 0x20 and 0x21"), query("neighbors", t)])
     yield _case("SEC-030-c", F, ("SEC-030", "SEC-032", "TRU-004"), "the PSID permission is checked before the signature: a forged frame of a ticket without the PSID is UNAUTHORIZED_PSID", [rx(flip(no_psid, payload_at + 20), t, "beacon of 1009 (ticket without our PSID), one bit flipped"), query("neighbors", t)])
+    yield _case(
+        "PKI-025-a",
+        F,
+        ("PKI-025", "PKI-020", "TRU-002"),
+        "a ticket four certificates from its anchor (maximum 3) is CHAIN_WAS_TOO_LONG",
+        [rx(env.beacon(DEEP_CHAIN_ID, t, 1), t, "beacon of 1014: ticket < authorization CA < CA < trusted root, every link otherwise valid"), query("neighbors", t)],
+    )
     for cid, sid, ssp in (("PKI-012-a", V2_SSP_ID, "version 2: 02 FF"), ("PKI-012-b", LONG_SSP_ID, "three octets: 01 F9 00")):
         yield _case(
             cid,
