@@ -30,6 +30,9 @@ DISTANCE_UNAVAILABLE = 10_001  # "or larger"
 SPEED_ACCURACY_UNAVAILABLE = 1001  # "or larger"
 
 
+_RANK = {level: i for i, level in enumerate(AUTHORITY_LEVELS)}
+
+
 def usable(value: int, sentinel: int) -> int | None:
     """``value``, or None when it is the unavailable sentinel [MSG-002]."""
     return None if value == sentinel else value
@@ -87,32 +90,36 @@ class NeighborEntry:
         vel = kin["velocity"]
         claim = body["authority"]
         claimed = claim["level"]
-        granted = claimed if AUTHORITY_LEVELS.index(claimed) <= AUTHORITY_LEVELS.index(cap) else cap
+        granted = claimed if _RANK[claimed] <= _RANK[cap] else cap
+        lat, lon, alt = pos["latitude"], pos["longitude"], pos["altitude"]
+        east, north, up = vel["east"], vel["north"], vel["up"]
+        heading = kin["heading"]
+        acc = kin["horizontalAccuracy"]
+        # positional, in field order (the hot path: one entry per accepted beacon);
         # validUntil is inclusive in ms: the claim lapses at the next millisecond
-        valid_until = (claim["validUntil"] + 1) * 1000
         return cls(
-            station_id=body["stationId"],
-            generation_time=generation_time,
-            last_heard=now,
-            sequence=body["sequenceNumber"],
-            beacon=body,
-            position=(
-                usable(pos["latitude"], LAT_UNAVAILABLE),
-                usable(pos["longitude"], LON_UNAVAILABLE),
-                usable(pos["altitude"], ALT_UNAVAILABLE),
+            body["stationId"],
+            generation_time,
+            now,
+            body["sequenceNumber"],
+            body,
+            (
+                None if lat == LAT_UNAVAILABLE else lat,
+                None if lon == LON_UNAVAILABLE else lon,
+                None if alt == ALT_UNAVAILABLE else alt,
             ),
-            velocity=(
-                usable(vel["east"], VEL_UNAVAILABLE),
-                usable(vel["north"], VEL_UNAVAILABLE),
-                usable(vel["up"], VEL_UNAVAILABLE),
+            (
+                None if east == VEL_UNAVAILABLE else east,
+                None if north == VEL_UNAVAILABLE else north,
+                None if up == VEL_UNAVAILABLE else up,
             ),
-            heading=usable(kin["heading"], HEADING_UNAVAILABLE),
-            horizontal_accuracy=None if kin["horizontalAccuracy"] >= DISTANCE_UNAVAILABLE else kin["horizontalAccuracy"],
-            authenticated=authenticated,
-            degrade_causes=degrade_causes,
-            authority=granted,
-            authority_factor=factor,
-            authority_valid_until=valid_until,
+            None if heading == HEADING_UNAVAILABLE else heading,
+            None if acc >= DISTANCE_UNAVAILABLE else acc,
+            authenticated,
+            degrade_causes,
+            granted,
+            factor,
+            (claim["validUntil"] + 1) * 1000,
         )
 
 
