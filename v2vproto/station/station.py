@@ -126,6 +126,10 @@ class ReferenceStation:
         self._tx = TransactionTable(us.transaction_retention, config.max_transactions)
         self._last_purge: int | None = None
         self._purge_interval = us.replay_window // 4
+        # config-derived values the receive path reads on every frame
+        self._psid = config.psid
+        self._future_tolerance = us.future_tolerance
+        self._max_age = {"beacon": us.max_age_beacon, "coordination": us.max_age_coordination}
         self._pending: list[Event] = []
         #: signature verifications performed (for the cost rule [RCV-006])
         self.verify_count = 0
@@ -181,9 +185,10 @@ class ReferenceStation:
     def _tick(self, now: int) -> int:
         if type(now) is not int:
             now = int(now)
-        if self._clock is None or now > self._clock:
-            self._clock = now
-        return self._clock
+        clock = self._clock
+        if clock is None or now > clock:
+            self._clock = clock = now
+        return clock
 
     def next_timer(self) -> int | None:
         """The earliest Time64 at which :meth:`handle_timer` has work, or None."""
@@ -257,27 +262,27 @@ class ReferenceStation:
         factor: float = 0.0,
         detail: str = "",
     ) -> Verdict:
+        # positional, in Verdict's field order (once per frame)
         return Verdict(
-            outcome=outcome,
-            reason=reason,
-            rule=rule,
-            events=tuple(events),
-            kind=info.kind,
-            sender=info.sender,
-            signer_digest=info.signer,
-            generation_time=info.gen,
-            sequence=info.seq,
-            transaction=info.tx,
-            degrade_causes=causes,
-            authority=authority,
-            authority_factor=factor,
-            authenticated=info.authenticated,
-            detail=detail,
+            outcome,
+            reason,
+            rule,
+            tuple(events),
+            info.kind,
+            info.sender,
+            info.signer,
+            info.gen,
+            info.seq,
+            info.tx,
+            causes,
+            authority,
+            factor,
+            info.authenticated,
+            detail,
         )
 
     def _receive(self, frame: bytes, now: int, info: _Frame, events: list[Event]) -> Verdict:
         cfg = self.config
-        us = cfg.us
         # -- parse the envelope, once [RCV-001]
         try:
             sf = parse_envelope(frame)
@@ -285,7 +290,7 @@ class ReferenceStation:
             raise _Reject(exc.reason, exc.rule, exc.detail) from None
         info.signer = sf.signer_digest
         # -- PSID [RCV-003]
-        if sf.psid != cfg.psid:
+        if sf.psid != self._psid:
             raise _Reject(Reason.UNAUTHORIZED_PSID, "RCV-003", f"PSID {sf.psid} is not the protocol's ({cfg.psid})")
         gen = sf.generation_time
         if gen is None:  # RCV-004
@@ -305,10 +310,10 @@ class ReferenceStation:
                 f"payload generationTime {hdr.generation_time_ms} ms != header {gen} µs // 1000",
             )
         # -- relevance [RLV-001]..[RLV-004]
-        if gen > now + us.future_tolerance:
+        if gen > now + self._future_tolerance:
             raise _Reject(Reason.GENERATION_TIME_TOO_FAR_IN_FUTURE, "RLV-001", f"{gen - now} µs ahead")
         age = now - gen
-        if age > cfg.max_age_us(kind):
+        if age > self._max_age[kind]:
             raise _Reject(Reason.GENERATION_TIME_TOO_FAR_IN_PAST, "RLV-002", f"{age} µs old")
         exp = sf.expiry_time
         if exp is not None:
@@ -377,7 +382,10 @@ class ReferenceStation:
             )
         # -- degrade [DEG-001]..[DEG-006]
         causes = degrade_causes(cfg, kind, body, age)
-        cap, factor = reduced_authority(cfg, causes)
+        if causes:
+            cap, factor = reduced_authority(cfg, causes)
+        else:
+            cap, factor = "full", 1.0
         # -- commit: replay key, sequence, belief [RPL-002], [BEL-001]
         self._replay.record(sender, kind, gen, seq, now)
         self._seq.record(sender, kind, seq, gen, now)
@@ -391,8 +399,10 @@ class ReferenceStation:
                 cap=cap,
                 factor=factor,
             )
-            for old in self._neighbors.update(entry):
-                events.append(NeighborExpired(old.station_id, old.last_heard))
+            evicted = self._neighbors.update(entry)
+            if evicted:
+                for old in evicted:
+                    events.append(NeighborExpired(old.station_id, old.last_heard))
             events.append(NeighborUpdated(sender, gen, causes))
         else:
             events.append(self._apply(plan, sender, body, gen, degraded=bool(causes), now=now))
