@@ -161,3 +161,21 @@ def test_installed_command_works_from_any_directory(tmp_path):
     bad = subprocess.run([exe, "decode", str(garbage)], cwd="/tmp", capture_output=True, text=True, env=env)
     assert bad.returncode != 0
     assert len(bad.stderr.strip().splitlines()) == 1 and "Traceback" not in bad.stderr
+
+
+@pytest.mark.parametrize("hidden", ["distributed", "scipy.stats"])
+def test_a_missing_optional_extra_is_one_line_naming_it(capsys, monkeypatch, tmp_path, hidden):
+    # A None entry in sys.modules makes the import fail as if the package
+    # were not installed (a plain `pip install .` has no [campaign] extra).
+    monkeypatch.setitem(sys.modules, hidden, None)
+    if hidden == "distributed":
+        argv = ["campaign", "run", "--example", "smoke", "-o", str(tmp_path / "r.csv"), "--scheduler", "tcp://127.0.0.1:1"]
+    else:
+        results = tmp_path / "r.csv"
+        assert main(["campaign", "run", "--example", "smoke", "-o", str(results)]) == 0
+        capsys.readouterr()
+        argv = ["campaign", "report", str(results)]
+    code, _, err = run(capsys, *argv)
+    assert code == 2
+    assert "pip install 'v2vproto[campaign]'" in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1

@@ -36,6 +36,9 @@ COMMANDS = [
     "bench",
 ]
 
+#: Modules of the optional ``campaign`` extra; a command that needs one names the extra.
+OPTIONAL_MODULES = frozenset({"dask", "distributed", "scipy", "matplotlib", "numpy"})
+
 DESCRIPTION = """\
 v2vproto: the specification and conformance toolkit for intent-first aerial
 vehicle-to-vehicle (V2V) tactical coordination between drones.
@@ -84,6 +87,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     except CodecError as exc:
         err.print(f"[bold red]error:[/] {escape(str(exc))}")
         return int(ExitCode.FAILURE)
+    except ModuleNotFoundError as exc:
+        # The optional [campaign] extra (Dask, SciPy, Matplotlib) is not installed.
+        if (exc.name or "").split(".")[0] not in OPTIONAL_MODULES:
+            raise
+        err.print(
+            f"[bold red]error:[/] this command needs {escape(exc.name or 'an optional module')}, "
+            + escape("from the campaign extra: pip install 'v2vproto[campaign]'")
+        )
+        return int(ExitCode.USAGE)
     except KeyboardInterrupt:
         err.print("interrupted")
         return int(ExitCode.INTERRUPTED)
