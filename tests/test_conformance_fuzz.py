@@ -94,7 +94,8 @@ _FLAKY_ADAPTER = textwrap.dedent(
 def test_crashes_hangs_and_internal_errors_are_findings_with_reproducers(tmp_path: Path) -> None:
     script = tmp_path / "flaky.py"
     script.write_text(_FLAKY_ADAPTER.format(root=str(ROOT)))
-    iut = ProcessIut([sys.executable, str(script)], request_timeout=0.5)
+    # generous enough for configure on a loaded machine; the hang sleeps 30 s
+    iut = ProcessIut([sys.executable, str(script)], request_timeout=2.0)
     try:
         seed = next(s for s in range(50) if sum(sc.kind == "garbage" for sc in scenarios(s, 60)) >= 6)
         report = fuzz_iut(iut, seed=seed, count=60, out_dir=tmp_path / "out")
