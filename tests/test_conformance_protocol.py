@@ -99,3 +99,52 @@ def test_reference_iut_rejects_unknown_parameters_and_classifies_garbage():
     answer = iut.handle({"id": 3, "op": "rx", "time": fields["time"], "frame": "A4E="})  # 03 81: too short
     assert answer["ok"] and answer["verdict"] == "REJECT" and answer["reason"] == "INVALID_INPUT"
     json.dumps(answer)  # JSON-ready
+
+
+@pytest.mark.rule("IUT-005", "IUT-015", "IUT-016", "IUT-017")
+def test_time_is_the_runners_and_trigger_query_tick_answer_as_specified():
+    from conformance.cases import catalog, configure_for
+    from conformance.protocol import b64decode
+    from v2vproto import codec, messages
+    from v2vproto.security import parse_envelope
+
+    iut = ReferenceIut()
+    fields = configure_for(catalog()[0])
+    assert iut.handle({"id": 1, "op": "configure", **fields})["ok"]
+    own = fields["identity"]["stationId"]
+    t = fields["time"] + 12_345_678  # a time no clock would give: the runner's
+    state = codec.to_json("TacticalBeacon", messages.example_beacon()[1])
+    beacon = iut.handle({"id": 2, "op": "trigger", "time": t, "action": "beacon", "state": state})
+    assert beacon["ok"] and len(beacon["frames"]) == 1
+    assert parse_envelope(b64decode(beacon["frames"][0])).generation_time == t  # IUT-005
+    # a proposal nobody answers: queried as proposed, then expired by a tick
+    other = 1002 if own != 1002 else 1003
+    params = codec.to_json("FunctionParameters", ("yieldPass", {**messages.example_parameters("yieldPass")[1], "yielder": own, "passer": other}))
+    sent = iut.handle({"id": 3, "op": "trigger", "time": t, "action": "propose", "function": "yieldPass",
+                       "participants": [own, other], "parameters": params, "durationMs": 5000})
+    assert sent["ok"] and len(sent["frames"]) == 1, sent
+    key = sent["transaction"]
+    table = iut.handle({"id": 4, "op": "query", "what": "transactions", "time": t})
+    assert [(x["initiator"], x["transactionId"], x["state"]) for x in table["transactions"]] == [(key["initiator"], key["transactionId"], "proposed")]
+    assert iut.handle({"id": 5, "op": "tick", "time": t + 100_000})["expired"] == []
+    later = iut.handle({"id": 6, "op": "tick", "time": t + 5_000_000})
+    assert [(e["kind"], e["initiator"], e["transactionId"]) for e in later["expired"]] == [("transaction", key["initiator"], key["transactionId"])]
+    neighbors = iut.handle({"id": 7, "op": "query", "what": "neighbors", "time": t})
+    assert neighbors["ok"] and neighbors["neighbors"] == []  # its own beacon is not a neighbor
+
+
+@pytest.mark.rule("IUT-019")
+def test_shutdown_is_answered_then_the_adapter_exits_0():
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen([sys.executable, "-m", "v2vproto.cli", "iut"], stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+    try:
+        proc.stdin.write(b'{"id": 1, "op": "shutdown"}\n')
+        proc.stdin.flush()
+        answer = json.loads(proc.stdout.readline())
+        assert answer["id"] == 1 and answer["ok"]
+        assert proc.wait(timeout=30) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
