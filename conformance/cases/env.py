@@ -286,43 +286,25 @@ def _deep_chain(psid: int, start: int) -> tuple[Credential, tuple[Credential, Cr
     from v2vproto.security.crypto import private_key_from_seed
 
     seed = SEED + "-deep"
-    root_key = private_key_from_seed(seed, "root")
-    root = Credential(
-        issue_certificate(
-            subject_key=root_key.public_key(),
-            issuer=None,
-            self_key=root_key,
-            start=start,
-            duration=("years", 10),
-            name="v2vproto deep test root CA",
-            cert_issue_permissions=[group_permissions({psid: None}, min_chain_length=3)],
-        ),
-        root_key,
-    )
-    ca_key = private_key_from_seed(seed, "ca")
-    ca = Credential(
-        issue_certificate(
+    chain: list[Credential] = []
+    for label, years, name, below in (
+        ("root", 10, "v2vproto deep test root CA", 3),
+        ("ca", 8, "v2vproto deep test intermediate CA", 2),
+        ("aa", 5, "v2vproto deep test authorization CA", 1),
+    ):
+        ca_key = private_key_from_seed(seed, label)
+        issuer = chain[-1] if chain else None
+        cert = issue_certificate(
             subject_key=ca_key.public_key(),
-            issuer=root,
+            issuer=issuer,
+            self_key=None if issuer else ca_key,
             start=start,
-            duration=("years", 8),
-            name="v2vproto deep test intermediate CA",
-            cert_issue_permissions=[group_permissions({psid: None}, min_chain_length=2)],
-        ),
-        ca_key,
-    )
-    aa_key = private_key_from_seed(seed, "aa")
-    aa = Credential(
-        issue_certificate(
-            subject_key=aa_key.public_key(),
-            issuer=ca,
-            start=start,
-            duration=("years", 5),
-            name="v2vproto deep test authorization CA",
-            cert_issue_permissions=[group_permissions({psid: None})],
-        ),
-        aa_key,
-    )
+            duration=("years", years),
+            name=name,
+            cert_issue_permissions=[group_permissions({psid: None}, min_chain_length=below)],
+        )
+        chain.append(Credential(cert, ca_key))
+    root, ca, aa = chain
     key = private_key_from_seed(seed, f"aircraft-{DEEP_CHAIN_ID}")
     ticket = issue_certificate(
         subject_key=key.public_key(),
