@@ -240,7 +240,10 @@ class ReferenceIut:
                     raise IutError("BAD_REQUEST", "trigger beacon: missing object 'state'")
                 return [self.build_beacon(station, _from_jer("TacticalBeacon", state), now)], {}
             if action == "propose":
-                params = _from_jer("FunctionParameters", req["parameters"]) if req.get("parameters") is not None else None
+                if not isinstance(req.get("parameters"), dict):
+                    # a PROPOSE carries the function's parameters [MSG-035]
+                    raise IutError("BAD_REQUEST", "trigger propose: missing object 'parameters' [MSG-035]")
+                params = _from_jer("FunctionParameters", req["parameters"])
                 resource = req.get("resource")
                 key, frame = station.propose(
                     req["function"],

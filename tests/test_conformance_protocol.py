@@ -148,3 +148,16 @@ def test_shutdown_is_answered_then_the_adapter_exits_0():
     finally:
         if proc.poll() is None:
             proc.kill()
+
+
+@pytest.mark.rule("IUT-017", "MSG-035")
+def test_a_propose_trigger_without_parameters_is_a_bad_request_naming_them():
+    from conformance.cases import catalog, configure_for
+
+    iut = ReferenceIut()
+    fields = configure_for(catalog()[0])
+    assert iut.handle({"id": 1, "op": "configure", **fields})["ok"]
+    answer = iut.handle({"id": 2, "op": "trigger", "time": fields["time"], "action": "propose", "function": "yieldPass",
+                         "participants": [fields["identity"]["stationId"], 1002]})
+    assert answer["ok"] is False and answer["error"]["code"] == "BAD_REQUEST"
+    assert "parameters" in answer["error"]["message"]
