@@ -21,7 +21,8 @@ The model, written from the spec rather than from the station's code:
   deadline (PROPOSED: min(generation + proposal timeout, end of window)
   [LIF-005]; COMMITTED: the end of the window [LIF-006]);
 * per sender the last accepted coordination sequence number [SEQ-002];
-* the keys of accepted frames (replays [RPL-001]).
+* the keys of frames known authentic and their sender's, whatever their
+  verdict (replays [RPL-001], [RPL-002]).
 
 A frame's expected verdict follows the pipeline order of [RCV-001]: timers
 due at the receive time fire first; then maximum age [RLV-002], replay,
@@ -114,7 +115,7 @@ class LifecycleOverANetwork(RuleBasedStateMachine):
         self.proposals: dict[tuple[int, int], Sent] = {}  # what senders proposed (heard or not)
         self.tx: dict[tuple[int, int], Tx] = {}  # the model of the station's table
         self.last_seq: dict[int, int] = {}
-        self.accepted: set[tuple[int, int, int]] = set()
+        self.recorded: set[tuple[int, int, int]] = set()  # replay keys [RPL-002]
         self.delivered: list[Sent] = []
         self.terminal_seen: dict[tuple[int, int], Any] = {}
 
@@ -129,13 +130,16 @@ class LifecycleOverANetwork(RuleBasedStateMachine):
 
     def _expect(self, s: Sent, now: int) -> tuple[Reason, Any]:
         """The reason the station must give ``s`` at ``now`` and the apply
-        function for an accepted frame (None for a rejection)."""
+        function for an accepted frame (None for a rejection).  Sets
+        ``self.bound`` when the frame gets as far as being known authentic
+        and its sender's, which records its replay key [RPL-002]."""
+        self.bound = False
         age = now - s.gen
         if -age > CFG.future_tolerance_ms * MS:
             return Reason.GENERATION_TIME_TOO_FAR_IN_FUTURE, None
         if age > MAX_AGE:
             return Reason.GENERATION_TIME_TOO_FAR_IN_PAST, None
-        if (s.sender, s.gen, s.seq) in self.accepted:
+        if (s.sender, s.gen, s.seq) in self.recorded:
             return Reason.REPLAYED_SPDU, None
         if s.forged:
             return Reason.CRYPTO_VERIFICATION_FAILURE, None
@@ -145,6 +149,7 @@ class LifecycleOverANetwork(RuleBasedStateMachine):
             return Reason.EXPIRY_TIME_BEFORE_GENERATION_TIME, None
         if now // MS > s.window[1]:
             return Reason.EXPIRY_TIME_IN_PAST, None
+        self.bound = True
         last = self.last_seq.get(s.sender)
         if last is not None and not 0 < (s.seq - last) % 65536 < 32768:  # SEQ-001
             return Reason.SEQUENCE_REGRESSION, None
@@ -215,6 +220,8 @@ class LifecycleOverANetwork(RuleBasedStateMachine):
         with hard_timeout(what="receive"):
             v = check_verdict(self.station.receive(frame, told))
         self.delivered.append(s)
+        if self.bound:
+            self.recorded.add((s.sender, s.gen, s.seq))
         age = now - s.gen
         if apply is None:
             assert v.outcome is Outcome.REJECT and v.reason is reason, (s.lifecycle, s.sender, s.key, reason, v)
@@ -225,7 +232,6 @@ class LifecycleOverANetwork(RuleBasedStateMachine):
             if want is Outcome.DEGRADE:
                 assert v.reason is Reason.DEGRADED_PAST_DEADLINE, v
             apply()
-            self.accepted.add((s.sender, s.gen, s.seq))
             self.last_seq[s.sender] = s.seq
             lifecycle_events = [v.events[-1]]
             self._check_event(v.events[-1], s)
@@ -381,7 +387,7 @@ class LifecycleOverANetwork(RuleBasedStateMachine):
             return
         mem = self.station.memory()
         assert mem["transactions"] == len(self.tx)
-        assert mem["replay_senders"] <= len(SENDERS) and mem["replay_entries"] <= len(self.accepted)
+        assert mem["replay_senders"] <= len(SENDERS) and mem["replay_entries"] <= len(self.recorded)
         assert mem["neighbors"] == 0
 
 

@@ -133,9 +133,16 @@ def test_a_header_without_generation_time_is_rejected(station, frames):
 def test_a_rejected_frame_changes_no_belief(station, frames):
     assert station.receive(frames.coordination("propose"), T0).accepted
     before = (station.neighbors(), station.transactions(), station.memory())
-    for frame in [tamper_signature(frames.beacon(1002)), tamper_signature(frames.coordination("commit", sender=1002, at=T0 + MS)), frames.coordination("clear", sender=1002, at=T0 + MS)]:
+    for frame in [tamper_signature(frames.beacon(1002)), tamper_signature(frames.coordination("commit", sender=1002, at=T0 + MS))]:
         assert station.receive(frame, T0 + MS).outcome is Outcome.REJECT
     assert (station.neighbors(), station.transactions(), station.memory()) == before
+    # an authentic frame refused by the lifecycle leaves its replay key, nothing else [RPL-002]
+    clear = frames.coordination("clear", sender=1002, at=T0 + MS)
+    assert station.receive(clear, T0 + MS).reason is Reason.INVALID_LIFECYCLE_TRANSITION
+    mem = station.memory()
+    assert (station.neighbors(), station.transactions()) == before[:2]
+    assert {**mem, "replay_entries": before[2]["replay_entries"], "replay_senders": before[2]["replay_senders"]} == before[2]
+    assert mem["replay_entries"] == before[2]["replay_entries"] + 1
 
 
 @pytest.mark.rule("RCV-009")

@@ -29,7 +29,7 @@ def test_reuse_of_signer_time_and_sequence_with_other_content_is_rejected(statio
 
 
 @pytest.mark.rule("RPL-002", "RCV-006")
-def test_replay_is_checked_before_the_verify_and_recorded_only_after_acceptance(station, frames):
+def test_replay_is_checked_before_the_verify_and_a_forgery_never_recorded(station, frames):
     genuine = frames.beacon(seq=9)
     forged = tamper_signature(genuine)
     v = station.receive(forged, T0)
@@ -38,6 +38,30 @@ def test_replay_is_checked_before_the_verify_and_recorded_only_after_acceptance(
     before = station.verify_count
     assert station.receive(genuine, T0 + MS).reason is Reason.REPLAYED_SPDU
     assert station.verify_count == before  # a replay never costs a verify
+
+
+@pytest.mark.rule("RPL-002", "LIF-001")
+def test_a_refused_authentic_frame_is_a_replay_once_its_state_changes(station, frames):
+    # a COMMIT that overtook its PROPOSE is refused; its copy, arriving after
+    # the PROPOSE, must not be accepted as the responder's commitment
+    commit = frames.coordination("commit", sender=1002, initiator=1001, at=T0 + 5 * MS)
+    assert station.receive(commit, T0 + 6 * MS).reason is Reason.UNKNOWN_TRANSACTION
+    assert station.receive(frames.coordination("propose", at=T0), T0 + 8 * MS).accepted
+    v = station.receive(commit, T0 + 9 * MS)
+    assert (v.outcome, v.reason, v.rule) == (Outcome.REJECT, Reason.REPLAYED_SPDU, "RPL-001")
+    assert station.transactions()[(1001, 7)].state.name == "PROPOSED"
+    # a fresh COMMIT (new generation time and sequence) is what commits
+    assert station.receive(frames.coordination("commit", sender=1002, initiator=1001, at=T0 + 10 * MS), T0 + 11 * MS).accepted
+
+
+@pytest.mark.rule("RPL-002", "TRU-006")
+def test_a_frame_signed_for_another_station_records_no_key(station, frames):
+    # station 1001's credential signing a beacon that claims to be 1002's:
+    # refused at the binding, and it must not make 1002's real frame a replay
+    genuine = frames.beacon(1002, seq=4)
+    claim = frames.beacon(1002, seq=4, credential=frames.credential(1001))
+    assert station.receive(claim, T0).reason is Reason.STATION_CERTIFICATE_MISMATCH
+    assert station.receive(genuine, T0 + MS).accepted
 
 
 @pytest.mark.rule("RPL-003")

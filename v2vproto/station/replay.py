@@ -3,8 +3,10 @@
 A frame's replay key is (sender station ID, message class, envelope
 generation time in µs, sequence number).  An exact retransmission has the
 key of the original, so one check covers both.  The key is checked before the
-signature is verified and recorded only after the frame is accepted, so a
-forged frame cannot poison the cache [RPL-002].
+signature is verified and recorded once the frame is known authentic and
+bound to its sender, whatever its verdict, so a forged frame cannot poison
+the cache and a refused authentic frame cannot be accepted later as a copy
+[RPL-002].
 
 Memory is bounded three ways and never grows with the length of a trace:
 
@@ -71,7 +73,7 @@ class ReplayCache:
     # -- updates ---------------------------------------------------------------
 
     def record(self, sender: int, kind: str, generation_time: int, seq: int, now: int) -> None:
-        """Remember an accepted frame's key."""
+        """Remember a frame's key (when: [RPL-002])."""
         senders = self._senders
         mem = senders.get(sender)
         if mem is None:

@@ -360,6 +360,9 @@ class ReferenceStation:
                     "TRU-006",
                     f"station {sender} is not the certificate's ({cert.station_id})",
                 )
+            # authentic and its sender's: a copy is a replay from now on, whatever
+            # the verdict [RPL-002]
+            self._replay.record(sender, kind, gen, seq, now)
             if kind == "coordination" and not ssp_permits(cert.psid_ssps.get(cfg.psid), body["function"]):
                 raise _Reject(Reason.FUNCTION_NOT_PERMITTED_BY_SSP, "TRU-007", f"SSP does not grant {body['function']}")
         # -- sequence [SEQ-002], [SEQ-003] and lifecycle [LIF-*]
@@ -371,7 +374,8 @@ class ReferenceStation:
             plan = self._plan(body, sender, gen)
             info.tx = plan[0]
         elif not self._seq.beacon_is_newer(sender, seq, gen):
-            self._replay.record(sender, kind, gen, seq, now)
+            if cert is None:
+                self._replay.record(sender, kind, gen, seq, now)
             return self._verdict(
                 Outcome.ACCEPT,
                 Reason.OUT_OF_ORDER_BEACON,
@@ -386,8 +390,9 @@ class ReferenceStation:
             cap, factor = reduced_authority(cfg, causes)
         else:
             cap, factor = "full", 1.0
-        # -- commit: replay key, sequence, belief [RPL-002], [BEL-001]
-        self._replay.record(sender, kind, gen, seq, now)
+        # -- commit: replay key (unauthenticated ablation only), sequence, belief [RPL-002], [BEL-001]
+        if cert is None:
+            self._replay.record(sender, kind, gen, seq, now)
         self._seq.record(sender, kind, seq, gen, now)
         if plan is None:
             entry = NeighborEntry.from_beacon(

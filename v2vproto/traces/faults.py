@@ -294,9 +294,9 @@ class FaultInjector:
     def _label(self, family: str, variant: str | None, d: Delivery, *, sender: int | None = None, kind: str | None = None) -> Label:
         reason = expected_reason(family, variant)
         if reason == "REPLAYED_SPDU" and d.kind == "coordination":
-            # the replay cache remembers only what was accepted [RPL-002], and a
-            # genuine coordination message may have been refused (its PROPOSE
-            # lost): the copy is refused, for the original's reason or as a replay
+            # a genuine coordination message may have been refused before its
+            # key was recorded (stale on arrival, say) [RPL-002]: the copy is
+            # refused, for the original's reason or as a replay
             reason = None
         return Label(
             family,
