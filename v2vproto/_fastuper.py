@@ -32,6 +32,7 @@ both directions against asn1tools (``tests/test_fastuper.py``).
 
 from __future__ import annotations
 
+import re
 from typing import Any, Callable
 
 __all__ = ["Fallback", "Unsupported", "build_decoder", "build_encoder"]
@@ -70,6 +71,10 @@ def _size_bits(t: Any) -> tuple[int, int, int]:
         raise Unsupported(f"{type(t).__name__} {t.name} has no fixed SIZE bound")
     bits = t.number_of_bits if t.minimum != t.maximum else 0
     return t.minimum, t.maximum, bits
+
+
+#: A static read awaiting its stretch's resolution (see _Dec.bits).
+_MARK = re.compile("\x00(\\d+)\x00")
 
 
 class _Gen:
@@ -111,21 +116,65 @@ class _Gen:
 # at ``(v >> (r - k - w)) & mask``.  Reading past the end makes that shift
 # count negative, which raises ValueError -- turned into Fallback by the
 # wrapper, like every other exception of the generated code.
+#
+# Speed: a shift of ``v`` costs in proportion to the bits left in the input
+# (a 124-octet beacon is a 992-bit int), so a stretch of static reads between
+# two synchronisation points with more than one field first cuts its own bits
+# out of ``v`` into a window ``w`` (one shift of ``v``) and reads each field
+# from that small int.  The window covers the stretch's last bit, so it reads
+# past the end (and falls back) exactly when a field of the stretch would.
 
 
 class _Dec(_Gen):
     def __init__(self) -> None:
         super().__init__()
         self.k = 0
+        # the open stretch of static reads: (index of its first line, indent),
+        # and the lines that read from it
+        self._stretch: tuple[int, int] | None = None
+        self._reads: list[int] = []
 
     def sync(self, ind: int) -> None:
         if self.k:
+            self._close_stretch()
             self.emit(ind, f"r -= {self.k}")
             self.k = 0
 
-    def read(self, ind: int, width: int, target: str) -> None:
+    def bits(self, ind: int, width: int) -> str:
+        """The expression of the next ``width`` static bits, unmasked (the
+        caller masks), for a line the caller emits next."""
+        if self._stretch is None:
+            self._stretch = (len(self.lines), ind)
+        # every construct syncs before it opens a block, so a stretch is straight-line code
+        assert self._stretch[1] == ind, "a stretch of static reads spans a block"
         self.k += width
-        self.emit(ind, f"{target} = (v >> (r - {self.k})) & {(1 << width) - 1}")
+        self._reads.append(len(self.lines))
+        return f"\x00{self.k}\x00"
+
+    def _close_stretch(self) -> None:
+        """Resolve the open stretch's reads: from ``v`` for a single read, else
+        from a window ``w`` of the stretch's ``k`` bits cut out first."""
+        if self._stretch is None:
+            return
+        first, ind = self._stretch
+        span = self.k
+        single = len(self._reads) == 1
+
+        def resolve(m: re.Match[str]) -> str:
+            at = int(m.group(1))
+            if single:
+                return f"(v >> (r - {at}))"
+            return "w" if at == span else f"(w >> {span - at})"
+
+        for i in self._reads:
+            self.lines[i] = _MARK.sub(resolve, self.lines[i])
+        if not single:
+            self.lines.insert(first, "    " * ind + f"w = (v >> (r - {span})) & {(1 << span) - 1:#x}")
+        self._stretch = None
+        self._reads = []
+
+    def read(self, ind: int, width: int, target: str) -> None:
+        self.emit(ind, f"{target} = {self.bits(ind, width)} & {(1 << width) - 1}")
 
     def node(self, t: Any, ind: int) -> str:
         """Emit code decoding ``t``; return the local holding its value."""
@@ -142,14 +191,12 @@ class _Dec(_Gen):
             if lo:
                 self.emit(ind, f"{out} += {lo}")
         elif kind == "boolean":
-            self.k += 1
-            self.emit(ind, f"{out} = ((v >> (r - {self.k})) & 1) == 1")
+            self.emit(ind, f"{out} = ({self.bits(ind, 1)} & 1) == 1")
         elif kind == "null":
             self.emit(ind, f"{out} = None")
         elif kind == "enumerated":
             if t.additions_index_to_data is not None:
-                self.k += 1
-                self.emit(ind, f"if (v >> (r - {self.k})) & 1: raise _F")
+                self.emit(ind, f"if {self.bits(ind, 1)} & 1: raise _F")
             names = tuple(t.root_index_to_data[i] for i in range(len(t.root_index_to_data)))
             if len(names) == 1 or t.root_number_of_bits == 0:
                 self.emit(ind, f"{out} = {self.const(names[0])}")
@@ -203,8 +250,7 @@ class _Dec(_Gen):
             if getattr(t, "number_of_indefinite_bits", None) is not None:
                 raise Unsupported(f"CHOICE {t.name} has over 65536 alternatives")
             if t.additions_index_to_member is not None:
-                self.k += 1
-                self.emit(ind, f"if (v >> (r - {self.k})) & 1: raise _F")
+                self.emit(ind, f"if {self.bits(ind, 1)} & 1: raise _F")
             members = [t.root_index_to_member[i] for i in range(len(t.root_index_to_member))]
             if len(members) == 1:
                 value = self.node(members[0], ind)
@@ -224,8 +270,7 @@ class _Dec(_Gen):
 
     def members(self, t: Any, ind: int, out: str) -> None:
         if t.additions is not None:
-            self.k += 1
-            self.emit(ind, f"if (v >> (r - {self.k})) & 1: raise _F")  # extension additions present
+            self.emit(ind, f"if {self.bits(ind, 1)} & 1: raise _F")  # extension additions present
         optionals = t.optionals
         bitmap = None
         if optionals:
