@@ -266,7 +266,7 @@ def _faults() -> dict[str, Fault]:
             _station_iut(NoReplayCheckStation, "no-replay-check"),
             # RPL-001-c, -d: the replayed PROPOSE / COMMIT is still rejected, by the
             # lifecycle (NON-STRICT); RPL-002-b likewise by the signature
-            ("RPL-001-a", "RPL-001-b", "RPL-001-e", "RPL-004-a", "TRC-042-c", "TRC-042-d", "TRC-042-g", "TRC-042-h"),
+            ("RPL-001-a", "RPL-001-b", "RPL-001-e", "RPL-002-c", "RPL-004-a", "TRC-042-c", "TRC-042-d", "TRC-042-g", "TRC-042-h"),
         ),
         Fault(
             "clock-tolerance-5s",

@@ -329,6 +329,20 @@ def replay_family(env: Environment) -> Iterator[Case]:
     )
     yield _case("RPL-002-a", F, ("RPL-002", "TRU-005"), "a forged copy first does not make the genuine frame a replay", [pre(flip(b1, 30), t, "forged copy of the beacon"), rx(b1, t + 10 * MS, "the genuine beacon"), query("neighbors", t + 10 * MS)])
     yield _case("RPL-002-b", F, ("RPL-002", "RCV-006"), "the replay check comes before the signature: a re-signed-looking copy is REPLAYED_SPDU", [pre(b1, t, "beacon"), rx(flip(b1, len(b1) - 1), t + 20 * MS, "the same frame with a flipped signature bit")])
+    early = env.coordination("commit", PEER, t + 20 * MS, 1, initiator=OPERATOR, participants=(OPERATOR, PEER))
+    yield _case(
+        "RPL-002-c",
+        F,
+        ("RPL-002", "LIF-001"),
+        "a COMMIT refused because it overtook its PROPOSE is REPLAYED_SPDU when it comes again after the PROPOSE",
+        [
+            pre(early, t + 30 * MS, "COMMIT by 1003, ahead of its PROPOSE (UNKNOWN_TRANSACTION)"),
+            pre(pp, t + 60 * MS, "the PROPOSE 1002 -> 1003, late"),
+            rx(early, t + 90 * MS, "the same COMMIT again"),
+            query("transactions", t + 90 * MS, "still PROPOSED: the copy is no commitment"),
+        ],
+        RX_ALL,
+    )
     many = [env.beacon(OPERATOR, t + i * 10 * MS, i + 1, validityMs=5000) for i in range(8)]
     yield Case(
         "RPL-004-a",

@@ -1,0 +1,104 @@
+"""The README is the first thing a user reads: what it shows must stay true.
+
+These tests read README.md itself.  Every ``v2v`` command in its shell blocks
+must parse with the real command line (an option renamed or removed fails
+here, not on a user's machine), every script it runs must exist, the number
+of conformance cases it quotes must be the catalog's, and the decode error it
+prints must be the one ``v2v decode`` gives.  The commands' behaviour is
+tested where each feature is; this keeps the README from drifting away from
+them.
+"""
+
+from __future__ import annotations
+
+import re
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from v2vproto.cli import build_parser
+
+ROOT = Path(__file__).resolve().parent.parent
+README = (ROOT / "README.md").read_text(encoding="utf-8")
+
+
+def _blocks(lang: str) -> list[str]:
+    return re.findall(rf"^```{lang}\n(.*?)^```", README, flags=re.S | re.M)
+
+
+def _commands() -> list[str]:
+    """Each shell command of the README's ``sh`` blocks: comments dropped,
+    pipelines, ``&&`` chains and background ``&`` split into commands."""
+    out: list[str] = []
+    for block in _blocks("sh"):
+        for line in block.splitlines():
+            words = shlex.split(line, comments=True)
+            cmd: list[str] = []
+            for w in words + ["&&"]:
+                if w in ("|", "&&", "&", ";"):
+                    if cmd:
+                        out.append(shlex.join(cmd))
+                    cmd = []
+                else:
+                    cmd.append(w)
+    return out
+
+
+def _argv(command: str) -> list[str]:
+    """A command's arguments without its output redirection."""
+    words = shlex.split(command)
+    argv: list[str] = []
+    skip = False
+    for w in words:
+        if skip:
+            skip = False
+        elif w in (">", "2>", ">>"):
+            skip = True
+        elif not w.startswith(">"):
+            argv.append(w)
+    return argv
+
+
+V2V_COMMANDS = [c for c in _commands() if c.startswith("v2v ")]
+
+
+def test_the_readme_shows_v2v_commands():
+    assert len(V2V_COMMANDS) >= 20, V2V_COMMANDS
+
+
+@pytest.mark.parametrize("command", V2V_COMMANDS)
+def test_every_v2v_command_in_the_readme_parses(command):
+    parser = build_parser()
+    try:
+        args = parser.parse_args(_argv(command)[1:])
+    except SystemExit as exc:  # argparse's way of refusing
+        pytest.fail(f"README command does not parse (exit {exc.code}): {command}")
+    assert hasattr(args, "func"), command
+
+
+@pytest.mark.parametrize("command", [c for c in _commands() if c.startswith("python tools/") or c.startswith("python conformance/")])
+def test_every_script_the_readme_runs_exists(command):
+    script = _argv(command)[1]
+    assert (ROOT / script).is_file(), command
+
+
+def test_the_quoted_case_count_is_the_catalogs():
+    from conformance.cases import catalog
+
+    quoted = re.search(r"\((\d+) cases over", README)
+    assert quoted, "the Quick start no longer quotes the case count"
+    assert int(quoted.group(1)) == len(catalog())
+
+
+@pytest.mark.rule("ENC-005")
+def test_the_decode_error_the_readme_prints_is_the_real_one():
+    (block,) = [b for b in _blocks("text") if "$ echo 0201 | v2v decode -" in b]
+    shown = block.split("\n", 1)[1].strip()
+    got = subprocess.run(
+        [sys.executable, "-m", "v2vproto.cli", "decode", "-"], input=b"0201\n", capture_output=True, timeout=60
+    )
+    assert got.returncode != 0
+    assert shown in (got.stdout + got.stderr).decode()
