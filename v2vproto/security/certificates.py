@@ -11,8 +11,10 @@ can hold them.
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 from cryptography.hazmat.primitives.asymmetric import ec
@@ -174,6 +176,13 @@ class Certificate:
     station_id: int | None
     name: str | None
     signature: tuple[bytes, bytes] = field(repr=False)
+
+    @cached_property
+    def sha256(self) -> bytes:
+        """SHA-256 of :attr:`coer` (its last 8 octets are :attr:`hashed_id8`): the
+        second half of the 1609.2 signing input of every frame this certificate
+        signs, so a receiver hashes it once, not once per frame [SEC-010]."""
+        return hashlib.sha256(self.coer).digest()
 
     @property
     def is_self_signed(self) -> bool:

@@ -87,15 +87,27 @@ def sign_1609(
 
 
 def verify_1609(
-    public_key: ec.EllipticCurvePublicKey, data: bytes, signer_octets: bytes, r: bytes | int, s: bytes | int
+    public_key: ec.EllipticCurvePublicKey,
+    data: bytes,
+    signer_octets: bytes,
+    r: bytes | int,
+    s: bytes | int,
+    *,
+    signer_hash: bytes | None = None,
 ) -> bool:
-    """Verify a 1609.2 signature (r, s) over ``data`` for the given signer input."""
+    """Verify a 1609.2 signature (r, s) over ``data`` for the given signer input.
+
+    ``signer_hash``, when given, is SHA-256(``signer_octets``) computed before
+    (a cached certificate's :attr:`~.certificates.Certificate.sha256`), so a
+    receiver does not hash the same signer certificate for every frame."""
     ri = int.from_bytes(r, "big") if isinstance(r, (bytes, bytearray)) else int(r)
     si = int.from_bytes(s, "big") if isinstance(s, (bytes, bytearray)) else int(s)
     if not (0 < ri < CURVE_ORDER and 0 < si < CURVE_ORDER):
         return False
+    if signer_hash is None:
+        signer_hash = hashlib.sha256(signer_octets).digest()
     try:
-        public_key.verify(encode_dss_signature(ri, si), signing_input(data, signer_octets), _ALG)
+        public_key.verify(encode_dss_signature(ri, si), hashlib.sha256(data).digest() + signer_hash, _ALG)
     except InvalidSignature:
         return False
     return True

@@ -179,16 +179,19 @@ def sign_data(
 # -- parsing ------------------------------------------------------------------
 
 
-#: Certificate octets that decoded before (bounded), so that a sender's
-#: once-a-second certificate frame is not decoded again each time.
-_KNOWN_CERTIFICATES: dict[bytes, None] = {}
+#: Certificate octets that decoded before (bounded) -> their HashedId8, so
+#: that a sender's once-a-second certificate frame is neither decoded nor
+#: hashed again each time.
+_KNOWN_CERTIFICATES: dict[bytes, bytes] = {}
 _KNOWN_LIMIT = 1024
 
 
-def _remember_certificate(octets: bytes) -> None:
+def _remember_certificate(octets: bytes) -> bytes:
+    """Remember ``octets`` (a certificate that decoded); returns its HashedId8."""
     if len(_KNOWN_CERTIFICATES) >= _KNOWN_LIMIT:
         _KNOWN_CERTIFICATES.pop(next(iter(_KNOWN_CERTIFICATES)))
-    _KNOWN_CERTIFICATES[octets] = None
+    digest = _KNOWN_CERTIFICATES[octets] = hashed_id8(octets)
+    return digest
 
 
 def _bad(detail: str, reason: Reason = Reason.INVALID_INPUT, rule: str = "SEC-002") -> EnvelopeError:
@@ -260,13 +263,16 @@ def parse_envelope(frame: bytes) -> SignedFrame:
         if count > 4:
             raise _bad("more than 4 signer certificates", Reason.CHAIN_WAS_TOO_LONG, "SEC-021")
         certs = []
+        digest = None
         # the common case, one certificate and an x-only signature: a certificate
-        # seen before is recognised by its octets without decoding it again
-        known = frame[pos : end - 66] if count == 1 and end - 66 > pos else None
-        if known is not None and known in _KNOWN_CERTIFICATES:
-            certs.append(known)
-            pos = end - 66
-            count = 0
+        # seen before is recognised by its octets without decoding or hashing it again
+        if count == 1 and end - 66 > pos:
+            known = frame[pos : end - 66]
+            digest = _KNOWN_CERTIFICATES.get(known)
+            if digest is not None:
+                certs.append(known)
+                pos = end - 66
+                count = 0
         for _ in range(count):
             try:
                 _, used = _oer.decode_prefix("Certificate", frame[pos:])
@@ -274,9 +280,10 @@ def parse_envelope(frame: bytes) -> SignedFrame:
                 raise _bad(f"signer certificate does not decode: {exc.reason}", Reason.INVALID_CERTIFICATE) from None
             certs.append(frame[pos : pos + used])
             pos += used
-            _remember_certificate(certs[-1])
+            remembered = _remember_certificate(certs[-1])
+            if digest is None:  # the first certificate is the signer's
+                digest = remembered
         signer_cert, extra = certs[0], tuple(certs[1:])
-        digest = hashed_id8(signer_cert)
     elif tag == 0x82:
         kind, digest = "self", None
     else:
@@ -302,20 +309,8 @@ def parse_envelope(frame: bytes) -> SignedFrame:
         raise _bad("frame ends inside the signature")
     r = frame[pos : pos + 32]
     s = frame[pos + rlen : pos + rlen + 32]
-    return SignedFrame(
-        frame=frame,
-        tbs_octets=tbs,
-        payload=payload,
-        psid=psid,
-        generation_time=gen,
-        expiry_time=exp,
-        generation_location=loc,
-        signer_kind=kind,
-        signer_digest=digest,
-        signer_certificate=signer_cert,
-        signature=SignatureValue(r, s, form),
-        extra_certificates=extra,
-    )
+    # positional, in field order (once per received frame; keywords cost more)
+    return SignedFrame(frame, tbs, payload, psid, gen, exp, loc, kind, digest, signer_cert, SignatureValue(r, s, form), extra)
 
 
 _TbsParts = tuple[int, bytes, int, "int | None", "int | None", "Location | None"]
@@ -392,8 +387,17 @@ def _parse_tbs_slow(frame: bytes, pos: int) -> _TbsParts:
 # -- verifying ----------------------------------------------------------------
 
 
-def verify_signature(frame: SignedFrame, public_key: ec.EllipticCurvePublicKey, signer_cert_octets: bytes) -> bool:
+def verify_signature(
+    frame: SignedFrame,
+    public_key: ec.EllipticCurvePublicKey,
+    signer_cert_octets: bytes,
+    *,
+    signer_cert_hash: bytes | None = None,
+) -> bool:
     """The 1609.2 signature check over the received ``tbs_octets`` [SEC-010]:
     ECDSA-P256-SHA256 over SHA-256(tbs) || SHA-256(signer_cert_octets), where
-    ``signer_cert_octets`` is b"" for a self-signed frame."""
-    return verify_1609(public_key, frame.tbs_octets, signer_cert_octets, frame.signature.r, frame.signature.s)
+    ``signer_cert_octets`` is b"" for a self-signed frame.  ``signer_cert_hash``
+    is SHA-256(signer_cert_octets) when the caller has it already (a cached
+    certificate's ``sha256``)."""
+    sig = frame.signature
+    return verify_1609(public_key, frame.tbs_octets, signer_cert_octets, sig.r, sig.s, signer_hash=signer_cert_hash)

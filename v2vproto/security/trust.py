@@ -18,6 +18,7 @@ from pathlib import Path
 
 from ..reasons import Reason
 from .certificates import Certificate
+from .crypto import hashed_id8
 from .envelope import SignedFrame, parse_envelope, verify_signature
 from .errors import SecurityError
 from .pki import load_manifest
@@ -93,14 +94,17 @@ class TrustStore:
             self._results.pop(old, None)
         return cert
 
-    def certificate_from_bytes(self, coer: bytes) -> Certificate:
+    def certificate_from_bytes(self, coer: bytes, *, digest: bytes | None = None) -> Certificate:
         """The certificate with these octets: the cached one when known, else a
         fresh decode that is *not* cached.  Only :meth:`validate_chain` caches,
         once a chain validates, so a flood of junk certificates cannot evict
-        real ones from the bounded cache [PKI-020]."""
-        from .crypto import hashed_id8
+        real ones from the bounded cache [PKI-020].
 
-        cached = self.lookup(hashed_id8(coer))
+        ``digest`` is the octets' HashedId8 when the caller computed it already
+        (:func:`~.envelope.parse_envelope` does, for a frame's signer): the
+        certificate is then found without hashing it again.  A wrong digest
+        only costs a decode: the cached certificate must have these octets."""
+        cached = self.lookup(hashed_id8(coer) if digest is None else digest)
         if cached is not None and cached.coer == coer:
             return cached
         return Certificate.from_bytes(coer)
@@ -229,7 +233,9 @@ class TrustStore:
         if parsed.signer_kind == "certificate":
             try:
                 extras = tuple(self.certificate_from_bytes(extra) for extra in parsed.extra_certificates)
-                cert: Certificate | None = self.certificate_from_bytes(parsed.signer_certificate or b"")
+                cert: Certificate | None = self.certificate_from_bytes(
+                    parsed.signer_certificate or b"", digest=parsed.signer_digest
+                )
             except SecurityError as exc:
                 return Verdict(False, exc.reason, exc.rule, exc.detail, parsed)
         else:
@@ -252,7 +258,7 @@ class TrustStore:
             return Verdict(
                 False, Reason.UNAUTHORIZED_PSID, "SEC-032", f"certificate does not grant PSID {parsed.psid}", parsed, cert
             )
-        if not verify_signature(parsed, cert.public_key, cert.coer):
+        if not verify_signature(parsed, cert.public_key, cert.coer, signer_cert_hash=cert.sha256):
             return Verdict(False, Reason.CRYPTO_VERIFICATION_FAILURE, "SEC-010", "signature does not verify", parsed, cert)
         return Verdict(True, Reason.OK, "SEC-030", "", parsed, cert)
 
