@@ -432,8 +432,11 @@ class ReferenceStation:
             raise _Reject(Reason.CERTIFICATE_NOT_FOUND, "TRU-001", "a self-signed frame names no certificate")
         if sf.signer_kind == "certificate":
             try:
-                extras = tuple(store.certificate_from_bytes(extra) for extra in sf.extra_certificates)
-                cert = store.certificate_from_bytes(sf.signer_certificate or b"")
+                extras: tuple[Certificate, ...] = ()
+                if sf.extra_certificates:  # usually none: skip building the generator
+                    extras = tuple(store.certificate_from_bytes(extra) for extra in sf.extra_certificates)
+                # the envelope parse hashed the signer certificate already
+                cert = store.certificate_from_bytes(sf.signer_certificate or b"", digest=sf.signer_digest)
             except SecurityError as exc:
                 raise _Reject(exc.reason, "TRU-001", f"{exc.detail} [{exc.rule}]") from None
         else:
@@ -451,7 +454,7 @@ class ReferenceStation:
         if self.config.psid not in cert.psid_ssps:
             raise _Reject(Reason.UNAUTHORIZED_PSID, "TRU-004", "the certificate does not grant the PSID")
         self.verify_count += 1
-        if not verify_signature(sf, cert.public_key, cert.coer):
+        if not verify_signature(sf, cert.public_key, cert.coer, signer_cert_hash=cert.sha256):
             raise _Reject(Reason.CRYPTO_VERIFICATION_FAILURE, "TRU-005", "signature does not verify")
         return cert
 
