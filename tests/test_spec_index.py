@@ -50,3 +50,20 @@ def test_tests_name_only_rules_that_exist():
 
     report = json.loads(result.stdout)
     assert report["unknown"] == [], f"tests name rules missing from spec/: {report['unknown']}"
+
+
+def test_whom_a_rule_binds_comes_from_the_readme_table(tmp_path):
+    (tmp_path / "README.md").write_text(
+        "| prefixes | binds |\n| --- | --- |\n| ABC | toolkit |\n| ABC-002, XYZ | adapter |\n"
+    )
+    (tmp_path / "a.md").write_text("# A\n\n**[ABC-001]** One MUST.\n\n**[ABC-002]** Two MUST.\n\n**[XYZ-001]** Three.\n\n**[QRS-001]** Four.\n")
+    rules = parse_spec_dir(tmp_path)
+    assert [rules[r].binds for r in ("ABC-001", "ABC-002", "XYZ-001", "QRS-001")] == ["toolkit", "adapter", "adapter", "implementation"]
+
+
+def test_every_prefix_of_the_spec_is_in_the_binds_table():
+    from v2vproto.spec_rules import parse_binds
+
+    table = parse_binds(ROOT / "spec" / "README.md")
+    prefixes = {rid.split("-")[0] for rid in load_rules()}
+    assert prefixes <= set(table), f"add {sorted(prefixes - set(table))} to spec/README.md's 'Whom each rule binds'"

@@ -18,12 +18,30 @@ from pathlib import Path
 
 from ._resources import resource_path
 
-__all__ = ["RULE_ID", "Rule", "load_rules", "parse_spec_dir", "rules_json"]
+__all__ = ["BINDS", "RULE_ID", "Rule", "parse_binds", "load_rules", "parse_spec_dir", "rules_json"]
 
 #: The shape of a rule ID.
 RULE_ID = re.compile(r"[A-Z]{2,4}-\d{3}")
 _RULE_START = re.compile(r"^\*\*\[(?P<id>[A-Z]{2,4}-\d{3})\]\*\*\s*(?P<text>.*)$")
 _HEADING = re.compile(r"^(#{1,6})\s+(.*)$")
+_BINDS_ROW = re.compile(r"^\|\s*(?P<prefixes>[A-Z]{2,4}(?:-\d{3})?(?:\s*,\s*[A-Z]{2,4}(?:-\d{3})?)*)\s*\|\s*(?P<binds>implementation|adapter|toolkit)\s*\|\s*$")
+
+#: The parties a rule can bind (spec/README.md, "Whom each rule binds").
+BINDS = ("implementation", "adapter", "toolkit")
+
+
+def parse_binds(readme: Path) -> dict[str, str]:
+    """Prefix or rule ID -> party from the table in the spec's README (empty
+    if absent)."""
+    if not readme.is_file():
+        return {}
+    table: dict[str, str] = {}
+    for line in readme.read_text(encoding="utf-8").splitlines():
+        m = _BINDS_ROW.match(line)
+        if m:
+            for prefix in m.group("prefixes").split(","):
+                table[prefix.strip()] = m.group("binds")
+    return table
 
 
 @dataclass(frozen=True)
@@ -33,6 +51,7 @@ class Rule:
     section: str
     text: str
     level: str  # MUST, SHOULD or MAY: the strongest keyword the rule uses
+    binds: str = "implementation"  # implementation, adapter or toolkit (spec/README.md)
 
 
 def _level(text: str) -> str:
@@ -43,8 +62,11 @@ def _level(text: str) -> str:
 
 
 def parse_spec_dir(spec_dir: Path) -> dict[str, Rule]:
-    """Parse every ``*.md`` in ``spec_dir``; duplicate IDs raise ValueError."""
+    """Parse every ``*.md`` in ``spec_dir``; duplicate IDs raise ValueError.
+    Whom a rule binds comes from the prefix table in ``README.md`` (a prefix
+    it does not list binds the implementation)."""
     rules: dict[str, Rule] = {}
+    binds = parse_binds(spec_dir / "README.md")
     for path in sorted(spec_dir.glob("*.md")):
         section = ""
         current: tuple[str, list[str]] | None = None
@@ -58,7 +80,8 @@ def parse_spec_dir(spec_dir: Path) -> dict[str, Rule]:
             text = " ".join(p.strip() for p in parts).strip()
             if rule_id in rules:
                 raise ValueError(f"rule {rule_id} defined twice ({rules[rule_id].file} and {path.name})")
-            rules[rule_id] = Rule(rule_id, path.name, section, text, _level(text))
+            party = binds.get(rule_id) or binds.get(rule_id.split("-")[0], "implementation")
+            rules[rule_id] = Rule(rule_id, path.name, section, text, _level(text), party)
             current = None
 
         for line in lines:

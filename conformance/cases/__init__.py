@@ -100,8 +100,14 @@ def catalog() -> list[Case]:
 
 
 def coverage() -> dict[str, Any]:
-    """The rules x cases matrix (``v2v spec coverage --json``)."""
-    from v2vproto.spec_rules import load_rules
+    """The rules x cases matrix (``v2v spec coverage --json``).
+
+    Cases check the rules that bind an implementation; the adapter's rules
+    are checked by the runner on every exchange and the toolkit's by its own
+    tests (spec/README.md, "Whom each rule binds"), so the summary counts
+    each party apart and ``uncoveredImplementation`` is what a missing case
+    means."""
+    from v2vproto.spec_rules import BINDS, load_rules
 
     rules = load_rules()
     cases = catalog()
@@ -114,12 +120,30 @@ def coverage() -> dict[str, Any]:
             else:
                 unknown.add(rid)
     uncovered = [rid for rid, ids in by_rule.items() if not ids]
+    by_party = {}
+    for party in BINDS:
+        ids = [rid for rid in by_rule if rules[rid].binds == party]
+        missing = [rid for rid in ids if not by_rule[rid]]
+        by_party[party] = {"rules": len(ids), "covered": len(ids) - len(missing), "uncovered": len(missing)}
     return {
         "rules": {
-            rid: {"level": rules[rid].level, "file": rules[rid].file, "section": rules[rid].section, "cases": ids}
+            rid: {
+                "level": rules[rid].level,
+                "binds": rules[rid].binds,
+                "file": rules[rid].file,
+                "section": rules[rid].section,
+                "cases": ids,
+            }
             for rid, ids in by_rule.items()
         },
         "uncovered": uncovered,
+        "uncoveredImplementation": [rid for rid in uncovered if rules[rid].binds == "implementation"],
         "unknown": sorted(unknown),
-        "summary": {"rules": len(by_rule), "covered": len(by_rule) - len(uncovered), "uncovered": len(uncovered), "cases": len(cases)},
+        "summary": {
+            "rules": len(by_rule),
+            "covered": len(by_rule) - len(uncovered),
+            "uncovered": len(uncovered),
+            "cases": len(cases),
+            "byParty": by_party,
+        },
     }
