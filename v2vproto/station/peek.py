@@ -9,7 +9,8 @@ parameters, abortReason, clearOutcome).  So the header starts at bit 11 for a
 beacon and at bit 15 for a coordination message.
 
 :func:`peek_payload` reads it with one integer conversion; the station uses it
-for the relevance and replay checks that come before the signature verify.
+(as :func:`peek_fields`, the same as a tuple) for the relevance and replay
+checks that come before the signature verify.
 A test checks with hypothesis that the peek equals the full decode.
 """
 
@@ -20,13 +21,16 @@ from dataclasses import dataclass
 from ..codec import PROTOCOL_VERSION
 from ..reasons import Reason
 
-__all__ = ["PayloadHeader", "PeekError", "peek_payload", "rewrite_header"]
+__all__ = ["PayloadHeader", "PeekError", "peek_fields", "peek_payload", "rewrite_header"]
 
 _HEADER_BITS = 32 + 42 + 16
 _START = {"beacon": 11, "coordination": 15}
 _NEED_BYTES = {k: (v + _HEADER_BITS + 7) // 8 for k, v in _START.items()}
 _WINDOW = 14  # bytes read: enough for both classes
 _WINDOW_BITS = _WINDOW * 8
+# per class: (bytes the header needs, right shift that puts the header's last bit at bit 0 of the window)
+_BEACON = (_NEED_BYTES["beacon"], _WINDOW_BITS - _START["beacon"] - _HEADER_BITS)
+_COORDINATION = (_NEED_BYTES["coordination"], _WINDOW_BITS - _START["coordination"] - _HEADER_BITS)
 
 
 @dataclass(frozen=True, slots=True)
@@ -47,6 +51,13 @@ class PeekError(Exception):
 
 def peek_payload(payload: bytes) -> PayloadHeader:
     """The (kind, sender, generation time, sequence) of a UPER V2vPdu."""
+    return PayloadHeader(*peek_fields(payload))
+
+
+def peek_fields(payload: bytes) -> tuple[str, int, int, int]:
+    """:func:`peek_payload` as a plain tuple (kind, sender, generation time ms,
+    sequence): the station's receive path reads the header of every frame and
+    skips building the frozen dataclass."""
     if not payload:
         raise PeekError(Reason.INVALID_PAYLOAD, "ENC-002", "empty payload")
     if payload[0] != PROTOCOL_VERSION:
@@ -56,15 +67,19 @@ def peek_payload(payload: bytes) -> PayloadHeader:
     second = payload[1]
     if second & 0x80:
         raise PeekError(Reason.INVALID_PAYLOAD, "RCV-005", "V2vMessage extension alternative unknown to version 1")
-    kind = "coordination" if second & 0x40 else "beacon"
-    if len(payload) < _NEED_BYTES[kind]:
+    if second & 0x40:
+        kind = "coordination"
+        need, shift = _COORDINATION
+    else:
+        kind = "beacon"
+        need, shift = _BEACON
+    if len(payload) < need:
         raise PeekError(Reason.INVALID_PAYLOAD, "RCV-005", "payload ends inside the message header")
     v = int.from_bytes(payload[:_WINDOW].ljust(_WINDOW, b"\x00"), "big")
-    shift = _WINDOW_BITS - _START[kind] - _HEADER_BITS
     seq = (v >> shift) & 0xFFFF
     gen = (v >> (shift + 16)) & ((1 << 42) - 1)
     sender = (v >> (shift + 58)) & 0xFFFF_FFFF
-    return PayloadHeader(kind, sender, gen, seq)
+    return kind, sender, gen, seq
 
 
 def rewrite_header(payload: bytes, *, sender: int, generation_time_ms: int, sequence: int) -> bytes:

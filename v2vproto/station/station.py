@@ -47,7 +47,7 @@ from .config import DEFAULT_CONFIG, StationConfig
 from .degrade import CAUSE_RULE, degrade_causes, reduced_authority
 from .lifecycle import TERMINAL, LifecycleError, Role, TxInput, TxState, input_for, transition
 from .neighbors import NeighborEntry, NeighborTable
-from .peek import PeekError, peek_payload
+from .peek import PeekError, peek_fields
 from .replay import ReplayCache
 from .sequence import SEQ_MODULUS, SequenceTracker
 from .transactions import Transaction, TransactionInfo, TransactionTable
@@ -298,16 +298,15 @@ class ReferenceStation:
         info.gen = gen
         # -- peek at the payload header [RCV-005]
         try:
-            hdr = peek_payload(sf.payload)
+            kind, sender, hdr_gen_ms, seq = peek_fields(sf.payload)
         except PeekError as exc:
             raise _Reject(exc.reason, exc.rule, exc.detail) from None
-        kind, sender, seq = hdr.kind, hdr.sender, hdr.sequence
         info.kind, info.sender, info.seq = kind, sender, seq
-        if hdr.generation_time_ms != gen // 1000:  # MSG-013, checked before the verify
+        if hdr_gen_ms != gen // 1000:  # MSG-013, checked before the verify
             raise _Reject(
                 Reason.INCONSISTENT_PAYLOAD,
                 "MSG-013",
-                f"payload generationTime {hdr.generation_time_ms} ms != header {gen} µs // 1000",
+                f"payload generationTime {hdr_gen_ms} ms != header {gen} µs // 1000",
             )
         # -- relevance [RLV-001]..[RLV-004]
         if gen > now + self._future_tolerance:
