@@ -137,7 +137,8 @@ class TrustStore:
         may complete the chain.  A chain that validates is cached whole, so
         the next frame from the same signer costs a dict lookup."""
         result = self._results.get(cert.hashed_id8)
-        if result is None or result.chain[:1] != (cert,):
+        # a cached result is a validated chain, never empty; certificates compare by identity
+        if result is None or result.chain[0] is not cert:
             result = self._structural(cert, {c.hashed_id8: c for c in candidates})
             if result.ok:
                 # Only a validated chain is remembered, so both the certificate
