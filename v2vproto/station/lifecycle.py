@@ -34,7 +34,15 @@ __all__ = [
 ]
 
 
-class TxState(enum.Enum):
+class _Enum(enum.Enum):
+    # Enum's own __hash__ is a Python-level function (the hash of the name); the
+    # transition table is read with tuples of these members on every coordination
+    # frame and timer, so they hash by identity, in C.  Members are singletons
+    # that compare by identity, so the two agree.
+    __hash__ = object.__hash__
+
+
+class TxState(_Enum):
     NONE = "NONE"  # no transaction with this key is known
     PROPOSED = "PROPOSED"
     COMMITTED = "COMMITTED"
@@ -43,7 +51,7 @@ class TxState(enum.Enum):
     EXPIRED = "EXPIRED"
 
 
-class TxInput(enum.Enum):
+class TxInput(_Enum):
     PROPOSE = "propose"
     COMMIT = "commit"
     ABORT = "abort"
@@ -52,7 +60,7 @@ class TxInput(enum.Enum):
     VALIDITY_END = "validity-end"  # local timer: the commitment's window ended
 
 
-class Role(enum.Enum):
+class Role(_Enum):
     """The role of the station an input comes from, in this transaction."""
 
     INITIATOR = "initiator"
