@@ -47,12 +47,15 @@ OPERATOR_FUNCTIONS = frozenset({"priority", "contingency"})
 BASIC_FUNCTIONS = ALL_FUNCTIONS - OPERATOR_FUNCTIONS
 
 
+#: Function name -> its SSP bit (a dict: ssp_permits runs once per coordination frame).
+_BITS = {name: 0x80 >> index for index, name in enumerate(FUNCTIONS)}
+
+
 def _bit(name: str) -> int:
     try:
-        index = FUNCTIONS.index(name)
-    except ValueError:
+        return _BITS[name]
+    except (KeyError, TypeError):
         raise ValueError(f"unknown coordination function {name!r}") from None
-    return 0x80 >> index
 
 
 def make_ssp(functions: Iterable[str]) -> bytes:
