@@ -31,11 +31,12 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ..linkstats import DEFAULT_DEADLINE_MS, LinkStats, LinkTotals
-from ..reasons import Outcome
+from ..reasons import Outcome, Reason
 from ..security import TrustStore
 from ..security.pki import build_pki
+from ..security.time import EPOCH_UNIX
 from .labels import Label
-from .mcap_io import TraceError, iter_trace, read_metadata, unix_ns_to_time64
+from .mcap_io import TraceError, read_metadata, scan_trace
 
 __all__ = ["ReplayResult", "replay_trace", "trust_store_for"]
 
@@ -174,6 +175,37 @@ def _expected(label: Label, outcome: str, reason: str) -> bool:
     return label.reason is None or label.reason == reason
 
 
+_DISTINCT_LABELS = 50_000
+
+
+def _add_counts(
+    res: ReplayResult, counts: dict[tuple[int, int, Reason], int], labels: dict[int, Label | None], outcomes: dict[int, Outcome]
+) -> None:
+    """Add the replay loop's (label id, outcome id, reason) counts into ``res``."""
+    reject = Outcome.REJECT
+    for (lid, oid, reason), n in counts.items():
+        label, outcome = labels[lid], outcomes[oid]
+        key = label.key if label is not None else "unlabelled"
+        res.by_outcome[(key, outcome.value)] += n
+        res.by_reason[(key, reason.name)] += n
+        if label is None:
+            continue
+        res.expected_total[key] += n
+        if _expected(label, outcome.value, reason.name):
+            res.expected_match[key] += n
+        if label.invalid:
+            res.invalid += n
+            if outcome is reject:
+                res.invalid_rejected += n
+            else:
+                res.bad_accepts += n
+                res.bad_accepts_by_label[key] += n
+        elif label.kind == "genuine":
+            res.genuine += n
+            if outcome is reject:
+                res.genuine_rejected += n
+
+
 def replay_trace(
     path: str | os.PathLike[str],
     *,
@@ -220,42 +252,45 @@ def replay_trace(
     total = sum(n for topic, n in stats.get("perChannel", {}).items() if topic.endswith("/frames"))
     res = ReplayResult(authenticate=authenticate, deadline_ms=deadline_ms, traces=1 if part == 0 else 0)
     link = LinkStats(deadline_ms)
+    latency, beacon = link.latency, link.beacon
     reject = Outcome.REJECT
-    for item in iter_trace(path):
-        station = stations.get(item.receiver)
+    # per frame, one count keyed by (label, outcome, reason), with the label and
+    # outcome by id(): the reader hands out one Label object per distinct label
+    # (without its distance), and hashing a dataclass or an Enum runs Python
+    # code; the counts go into the result's tables at the end (or when many
+    # distinct labels have been seen, so memory stays bounded)
+    counts: dict[tuple[int, int, Reason], int] = {}
+    labels: dict[int, Label | None] = {}
+    genuine: dict[int, bool] = {}
+    outcomes = {id(o): o for o in Outcome}
+    epoch_ns, offset_us = EPOCH_UNIX * 1_000_000_000, leaps * 1_000_000  # now, as in unix_ns_to_time64 [TRC-003]
+    frames = 0
+    for rid, _seq, rx_ns, tx_ns, frame, label, _dist in scan_trace(path, skip=others):
+        station = stations.get(rid)
         if station is None:
-            if item.receiver in others:
-                continue  # another partition's receiver
-            raise TraceError(f"frames for receiver {item.receiver}, which the metadata does not list", rule="TRC-002")
-        now = unix_ns_to_time64(item.rx_ns, leaps)
-        verdict = station.receive(item.frame, now)
-        res.frames += 1
-        label = item.label
-        key = label.key if label is not None else "unlabelled"
-        outcome = verdict.outcome.value
-        reason = verdict.reason.name
-        res.by_outcome[(key, outcome)] += 1
-        res.by_reason[(key, reason)] += 1
-        if label is not None:
-            res.expected_total[key] += 1
-            if _expected(label, outcome, reason):
-                res.expected_match[key] += 1
-            if label.invalid:
-                res.invalid += 1
-                if verdict.outcome is reject:
-                    res.invalid_rejected += 1
-                else:
-                    res.bad_accepts += 1
-                    res.bad_accepts_by_label[key] += 1
-            elif label.kind == "genuine":
-                res.genuine += 1
-                if verdict.outcome is reject:
-                    res.genuine_rejected += 1
-                link.latency(item.rx_ns, item.tx_ns)
-        if verdict.outcome is not reject and verdict.kind == "beacon" and verdict.sender is not None:
-            link.beacon((item.receiver, verdict.sender), verdict.sequence or 0, verdict.generation_time, now)
-        if progress is not None and res.frames % 2000 == 0:
-            progress(res.frames, total)
+            raise TraceError(f"frames for receiver {rid}, which the metadata does not list", rule="TRC-002")
+        now = (rx_ns - epoch_ns) // 1000 + offset_us
+        verdict = station.receive(frame, now)
+        frames += 1
+        outcome = verdict.outcome
+        lid = id(label)
+        is_genuine = genuine.get(lid)
+        if is_genuine is None:
+            if len(labels) >= _DISTINCT_LABELS:
+                _add_counts(res, counts, labels, outcomes)
+                counts.clear(), labels.clear(), genuine.clear()
+            labels[lid] = label  # keeps the object, hence its id, alive
+            genuine[lid] = is_genuine = label is not None and not label.invalid and label.kind == "genuine"
+        key = (lid, id(outcome), verdict.reason)
+        counts[key] = counts.get(key, 0) + 1
+        if is_genuine:
+            latency(rx_ns, tx_ns)
+        if outcome is not reject and verdict.kind == "beacon" and verdict.sender is not None:
+            beacon((rid, verdict.sender), verdict.sequence or 0, verdict.generation_time, now)
+        if progress is not None and frames % 2000 == 0:
+            progress(frames, total)
+    res.frames = frames
+    _add_counts(res, counts, labels, outcomes)
     res.link = link.totals()
     if summary is not None and part == 0:
         res.truth_in_range = sum(int(v) for v in summary.get("inRange", {}).values())
