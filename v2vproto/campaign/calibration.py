@@ -2,11 +2,14 @@
 
 - ``default``: :class:`~v2vproto.traces.LinkModel` as the traces package
   defines it;
-- ``calibrated``: the parameters that ``tools/calibrate_link.py`` fitted to
-  the communication envelope the paper reports (spec/link-model.md; the
-  measured-versus-paper table is in the README).  The values below are that
-  script's output, written by ``python tools/calibrate_link.py --write``;
-  the impairment class is set per cell.
+- ``calibrated``: the structure (the class jitter read as a half-width, a
+  Gamma queue whose mean grows with the class latency, a density-independent
+  loss floor) and the parameters that ``tools/calibrate_link.py`` fitted to
+  the communication envelope the paper reports (spec/link-model.md says why
+  this structure; the measured-versus-paper table is in the README).  The
+  values below are that script's output, written by
+  ``python tools/calibrate_link.py --write``; the impairment class is set per
+  cell.
 """
 
 from __future__ import annotations
@@ -16,11 +19,15 @@ from typing import Any
 __all__ = ["CALIBRATED", "PROFILES", "link_model"]
 
 # BEGIN CALIBRATED (written by tools/calibrate_link.py --write; do not edit by hand)
-CALIBRATED: dict[str, float] = {
-    'congestion_half_density': 174.39,
-    'congestion_exponent': 1.79,
-    'queue_max_ms': 65.26,
-    'queue_scale_density': 354.84,
+CALIBRATED: dict[str, Any] = {
+    'jitter_reading': 'half-width',
+    'congestion_half_density': 198.1,
+    'congestion_exponent': 2.49,
+    'floor_loss': 0.1138,
+    'queue_max_ms': 39.81,
+    'queue_scale_density': 86.47,
+    'queue_shape': 2.863,
+    'queue_class_exponent': 0.2741,
 }
 # END CALIBRATED
 
