@@ -51,11 +51,14 @@ def test_the_grid_expands_in_file_order_with_readable_stable_keys():
     spec = parse_spec(BASE)
     cells = spec.cells()
     assert len(cells) == len(spec) == 2 * 2 * 2
-    assert [c.key for c in cells[:3]] == [
+    assert [c.run_key for c in cells[:3]] == [
         "replay/crossing/d50/N0/none/auth/s0/t2/a40/calibrated",
         "replay/crossing/d50/N0/none/auth/s1/t2/a40/calibrated",
         "replay/crossing/d50/N3/none/auth/s0/t2/a40/calibrated",
     ]
+    # ... and the fingerprint of the link model's values [CMP-006]
+    assert [c.key for c in cells[:3]] == [f"{c.run_key}/link{c.link_fp}" for c in cells[:3]]
+    assert cells[0].link_fp == cells[1].link_fp != cells[2].link_fp  # N0 and N3 differ
     assert len({c.key for c in cells}) == len(cells)
 
 

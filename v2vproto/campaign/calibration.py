@@ -10,13 +10,22 @@
   values below are that script's output, written by
   ``python tools/calibrate_link.py --write``; the impairment class is set per
   cell.
+
+:func:`link_model` turns a profile name into its model (campaign cells and
+``v2v trace generate --link`` both use it); :func:`cell_link_model` sets the
+impairment class, and :func:`link_fingerprint` names a model's values, so a
+results row says which values it ran with, not only the profile's name
+[CMP-006].
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
+from dataclasses import asdict, replace
 from typing import Any
 
-__all__ = ["CALIBRATED", "PROFILES", "link_model"]
+__all__ = ["CALIBRATED", "PROFILES", "cell_link_model", "current_link_fingerprint", "link_fingerprint", "link_model"]
 
 # BEGIN CALIBRATED (written by tools/calibrate_link.py --write; do not edit by hand)
 CALIBRATED: dict[str, Any] = {
@@ -43,3 +52,32 @@ def link_model(profile: str) -> Any:
     if profile == "calibrated":
         return LinkModel(**CALIBRATED)
     raise ValueError(f"unknown link profile {profile!r}; expected one of {', '.join(PROFILES)}")
+
+
+def cell_link_model(profile: str, impairment: str) -> Any:
+    """The model a campaign cell runs: the profile's, with the impairment
+    class called ``impairment`` (N0..N3)."""
+    from ..traces import impairment_class
+
+    return replace(link_model(profile), impairment=impairment_class(impairment))
+
+
+def link_fingerprint(model: Any) -> str:
+    """A short hash of every parameter of a :class:`~v2vproto.traces.LinkModel`
+    (the impairment class's values included): the first 10 hex digits of the
+    SHA-256 of its fields as canonical JSON (sorted keys, no spaces) [CMP-006].
+
+    Every field counts, also a structure parameter at its default, so a change
+    of a default changes the fingerprint too.
+    """
+    blob = json.dumps(asdict(model), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(blob.encode()).hexdigest()[:10]
+
+
+def current_link_fingerprint(profile: str, impairment: str) -> str | None:
+    """The fingerprint a cell of this profile and impairment class has in this
+    toolkit, or None when either name is unknown here."""
+    try:
+        return link_fingerprint(cell_link_model(profile, impairment))
+    except ValueError:
+        return None

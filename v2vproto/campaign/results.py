@@ -8,6 +8,11 @@ is its own checkpoint [CMP-003]:
 - on reopening, a last line without its newline (a run cut off mid-write) is
   detected and dropped, and the cell keys of the complete rows are the runs
   already done, which a resumed campaign skips;
+- a replay row's cell key carries the fingerprint of the link model's values
+  it ran with; a row whose key differs from a cell's only there is *stale*
+  (the profile was recalibrated since, or another toolkit version wrote it):
+  it stays in the file, its cell runs again, and :meth:`Resume.stale` counts
+  them so the caller can say so [CMP-006];
 - each row carries the fingerprint of the campaign spec that produced it;
   reopening a file written under a different spec is refused unless the
   caller chooses to keep its matching rows (``force``) or start over
@@ -26,14 +31,19 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
+from .calibration import current_link_fingerprint
+from .spec import key_link_fingerprint, run_key
+
 __all__ = [
     "PARAM_COLUMNS",
     "ResultsError",
     "ResultsFile",
     "Resume",
+    "Stale",
     "format_value",
     "read_results",
     "row_columns",
+    "stale_link",
 ]
 
 #: Columns every row starts with: the cell key, the spec fingerprint, the
@@ -104,6 +114,24 @@ def parse_value(column: str, text: str) -> Any:
 
 
 @dataclass
+class Stale:
+    """Rows of a table that ran with other values of their link profile than
+    this campaign's cells have [CMP-006]."""
+
+    #: cells of the campaign that run again because their only rows are stale
+    cells: int = 0
+    #: the stale rows (they stay in the file)
+    rows: int = 0
+    #: of them, rows whose key has no link fingerprint (an older toolkit)
+    unfingerprinted: int = 0
+    #: the cells, as keys
+    keys: set[str] = field(default_factory=set)
+
+    def __bool__(self) -> bool:
+        return self.rows > 0
+
+
+@dataclass
 class Resume:
     """What reopening a results file found."""
 
@@ -119,6 +147,24 @@ class Resume:
         return {
             r["cell"] for r in self.rows if r["status"] == "ok" or (r["status"] == "error" and not retry_errors)
         }
+
+    def stale(self, cells: Iterable[Any]) -> Stale:
+        """Of ``cells`` (the campaign's cells not done), those whose only rows
+        for the same run ran under other link-model values: rows whose key
+        differs from the cell's only in the link fingerprint [CMP-006]."""
+        by_run: dict[str, list[str]] = {}
+        for r in self.rows:
+            by_run.setdefault(run_key(r["cell"]), []).append(r["cell"])
+        found = Stale()
+        for cell in cells:
+            keys = by_run.get(run_key(cell.key), [])
+            old = [k for k in keys if k != cell.key]
+            if old and cell.key not in keys:  # a current row (an error to retry) is not stale
+                found.cells += 1
+                found.rows += len(old)
+                found.unfingerprinted += sum(key_link_fingerprint(k) is None for k in old)
+                found.keys.add(cell.key)
+        return found
 
 
 class ResultsFile:
@@ -266,8 +312,12 @@ def _diff(have: Sequence[str], want: Sequence[str]) -> str:
 def read_results(path: str | Path, *, dedupe: bool = True) -> tuple[list[str], list[dict[str, Any]]]:
     """Read a results table: its header and its rows with typed values.
 
-    A half-written last line is ignored.  With ``dedupe`` the last row of each
-    cell key wins (a cell re-run with ``--retry-errors`` appears twice).
+    A half-written last line is ignored.  With ``dedupe`` one row of each run
+    is kept: rows of the same :func:`~.spec.run_key` are the same run (a cell
+    re-run with ``--retry-errors`` appears twice, and so does one re-run
+    because its row ran with other link-profile values).  The last row made
+    with this toolkit's values of its link profile wins, or else the last row
+    (so the rows kept are those a resumed campaign counts as done) [CMP-006].
     """
     p = Path(path)
     try:
@@ -296,9 +346,34 @@ def read_results(path: str | Path, *, dedupe: bool = True) -> tuple[list[str], l
         except ValueError as exc:
             raise ResultsError(f"{p}: line {n}: {exc}") from None
     if dedupe:
-        last: dict[str, dict[str, Any]] = {}
-        for r in rows:
-            last.pop(r["cell"], None)
-            last[r["cell"]] = r
-        rows = list(last.values())
+        rows = _latest(rows)
     return header, rows
+
+
+def _latest(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One row per run, in the order of the rows kept (see :func:`read_results`)."""
+    last: dict[str, tuple[bool, int, dict[str, Any]]] = {}
+    cache: dict[tuple[str, str], str | None] = {}
+    for n, r in enumerate(rows):
+        run = run_key(r["cell"])
+        current = not stale_link(r, cache)
+        kept = last.get(run)
+        if kept is None or current or not kept[0]:
+            last[run] = (current, n, r)
+    return [r for _, _, r in sorted(last.values(), key=lambda v: v[1])]
+
+
+def stale_link(row: Mapping[str, Any], cache: dict[tuple[str, str], str | None] | None = None) -> bool:
+    """Whether a replay row ran with other link-model values than its profile
+    and impairment class have in this toolkit (or carries no fingerprint, or
+    names a profile unknown here) [CMP-006].  ``cache`` keeps the current
+    fingerprints over the rows of one table."""
+    if row.get("task") != "replay":
+        return False
+    which = (str(row.get("link")), str(row.get("impairment")))
+    if cache is None:
+        cache = {}
+    if which not in cache:
+        cache[which] = current_link_fingerprint(*which)
+    here = cache[which]
+    return here is None or key_link_fingerprint(str(row["cell"])) != here

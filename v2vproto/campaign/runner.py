@@ -3,7 +3,10 @@ rest on a backend, and append each row to the results table as it arrives.
 
 An interrupted campaign (Ctrl-C, a killed process, a lost machine) leaves a
 table whose complete rows are kept; running the same campaign again with the
-same table runs only the missing cells [CMP-003].
+same table runs only the missing cells [CMP-003].  A row that ran with other
+values of its link profile (recalibrated since, or written by another toolkit
+version) is stale: it stays in the table, its cell runs again, and the
+summary counts both [CMP-006].
 """
 
 from __future__ import annotations
@@ -33,6 +36,12 @@ class CampaignSummary:
     skipped: int = 0
     ran: int = 0
     errors: int = 0
+    #: cells run again because their rows ran with other link-model values [CMP-006]
+    stale: int = 0
+    #: those stale rows (kept in the table), and how many of them carry no
+    #: link fingerprint at all (written by an older toolkit)
+    stale_rows: int = 0
+    stale_unfingerprinted: int = 0
     #: a half-written last line was found and dropped
     dropped_partial: bool = False
     #: fingerprints of other specs whose rows the table keeps (--force)
@@ -55,6 +64,9 @@ class CampaignSummary:
             "ran": self.ran,
             "errors": self.errors,
             "remaining": self.remaining,
+            "stale": self.stale,
+            "stale_rows": self.stale_rows,
+            "stale_unfingerprinted": self.stale_unfingerprinted,
             "dropped_partial": self.dropped_partial,
             "other_specs": self.other_specs,
             "interrupted": self.interrupted,
@@ -89,11 +101,15 @@ def run_campaign(
     cells = spec.cells()
     done = resume.done(retry_errors=retry_errors)
     todo = [c for c in cells if c.key not in done]
+    stale = resume.stale(todo)
     summary = CampaignSummary(
         results=str(results),
         spec=fingerprint,
         cells=len(cells),
         skipped=len(cells) - len(todo),
+        stale=stale.cells,
+        stale_rows=stale.rows,
+        stale_unfingerprinted=stale.unfingerprinted,
         dropped_partial=resume.dropped_partial,
         other_specs=sorted(resume.other_specs),
         backend=getattr(backend, "describe", lambda: backend.name)(),

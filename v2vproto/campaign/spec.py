@@ -6,7 +6,8 @@ each grid point [CMP-001].  :func:`load_spec` reads and validates one; every
 problem is reported as a :class:`CampaignSpecError` naming the key, e.g.
 ``grid.density[2]: must be a positive number, got -5``.  :meth:`CampaignSpec.cells`
 expands the grid into :class:`Cell` values in a fixed order, each with a
-stable key that names every parameter of its run [CMP-002].
+stable key that names every parameter of its run [CMP-002], the values of its
+link model included [CMP-006]; :func:`run_key` is a key without them.
 
 The format (see ``spec/campaigns.md`` and ``v2vproto/campaign/examples/``)::
 
@@ -35,13 +36,14 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import re
 import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .calibration import PROFILES
+from .calibration import PROFILES, cell_link_model, link_fingerprint
 
 __all__ = [
     "IMPAIRMENT_CLASSES",
@@ -49,8 +51,10 @@ __all__ = [
     "CampaignSpec",
     "CampaignSpecError",
     "Cell",
+    "key_link_fingerprint",
     "load_spec",
     "parse_spec",
+    "run_key",
 ]
 
 #: The impairment classes of the link model (``v2vproto.traces.link``).
@@ -98,10 +102,22 @@ class Cell:
     iut: tuple[str, ...] = ()
     cases: tuple[str, ...] = ()
     timeout: float = 0.0
+    #: replay only: the fingerprint of the link model the cell runs (the
+    #: profile's values with the cell's impairment class) [CMP-006]; set when
+    #: the cell is made, so it travels with the cell to the workers, which
+    #: check that their own profile has the same values
+    link_fp: str = field(default="", init=False)
+
+    def __post_init__(self) -> None:
+        if self.task == "replay":
+            fp = link_fingerprint(cell_link_model(self.link, self.impairment))
+            object.__setattr__(self, "link_fp", fp)
 
     @property
     def key(self) -> str:
-        """A stable, readable key naming every parameter of the run [CMP-002].
+        """A stable, readable key naming every parameter of the run [CMP-002]:
+        for a replay cell also the fingerprint of its link model's values
+        (``link`` and 10 hex digits) [CMP-006].
 
         Two cells with the same key are the same run; a resumed campaign
         skips every cell whose key already has a row.
@@ -118,12 +134,20 @@ class Cell:
             f"a{self.aircraft}",
             self.link,
         ]
+        if self.link_fp:
+            parts.append(f"link{self.link_fp}")
         if self.task == "conformance":
             digest = hashlib.sha256(
                 json.dumps([list(self.iut), list(self.cases), self.timeout]).encode()
             ).hexdigest()[:10]
             parts.append(f"iut{digest}")
         return "/".join(parts)
+
+    @property
+    def run_key(self) -> str:
+        """The key without the link fingerprint: the run, whatever values of
+        its link profile it ran with (:func:`run_key`)."""
+        return run_key(self.key)
 
     def params(self) -> dict[str, Any]:
         """The cell's grid coordinates, as the results table records them."""
@@ -139,6 +163,34 @@ class Cell:
             "aircraft": self.aircraft,
             "link": self.link,
         }
+
+
+#: Where a key's link fingerprint is: right after the profile name.
+_LINK_PART_INDEX = 10
+_LINK_PART = re.compile(r"link([0-9a-f]{10})")
+
+
+def _link_part(key: str) -> tuple[list[str], str | None]:
+    parts = key.split("/")
+    if len(parts) > _LINK_PART_INDEX:
+        m = _LINK_PART.fullmatch(parts[_LINK_PART_INDEX])
+        if m:
+            del parts[_LINK_PART_INDEX]
+            return parts, m.group(1)
+    return parts, None
+
+
+def run_key(key: str) -> str:
+    """A cell key without its link fingerprint [CMP-006]: two rows with the
+    same run key are the same run, made with the same or with other values of
+    the link profile.  A key without a fingerprint (a conformance cell's, or a
+    row of an older toolkit) is its own run key."""
+    return "/".join(_link_part(key)[0])
+
+
+def key_link_fingerprint(key: str) -> str | None:
+    """The link fingerprint a cell key carries, or None."""
+    return _link_part(key)[1]
 
 
 def _num(x: float) -> str:

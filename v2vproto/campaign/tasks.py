@@ -10,7 +10,9 @@ bad cell never stops a campaign and its row says why [CMP-003].
   family, density, aircraft, duration, seed; the link profile's
   :class:`~v2vproto.traces.LinkModel` with the cell's impairment class; the
   fault mix), generate the trace into memory and replay it through the
-  reference station with authentication on or off.
+  reference station with authentication on or off.  A worker whose profile
+  has other values than the cell's link fingerprint says (another toolkit
+  version) makes an error row rather than a mislabelled one [CMP-006].
 - ``conformance``: run the selected cases of the conformance suite against
   the cell's IUT command and count the verdicts.
 
@@ -107,10 +109,8 @@ def check_fault_mix(text: str) -> str | None:
 
 def trace_config(cell: Cell) -> Any:
     """The trace a replay cell generates: a pure function of the cell."""
-    from dataclasses import replace
-
-    from ..traces import EPISODE_KINDS, FaultConfig, ScenarioConfig, TraceConfig, impairment_class, parse_fault_spec
-    from .calibration import link_model
+    from ..traces import EPISODE_KINDS, FaultConfig, ScenarioConfig, TraceConfig, parse_fault_spec
+    from .calibration import cell_link_model, link_fingerprint
 
     episodes = EPISODE_KINDS if cell.scenario == "mixed" else (cell.scenario,)
     scenario = ScenarioConfig(
@@ -120,7 +120,15 @@ def trace_config(cell: Cell) -> Any:
         seed=cell.seed,
         episodes=episodes,
     )
-    link = replace(link_model(cell.link), impairment=impairment_class(cell.impairment))
+    link = cell_link_model(cell.link, cell.impairment)
+    here = link_fingerprint(link)
+    if cell.link_fp and here != cell.link_fp:
+        # The cell was made where the profile has other values (a worker
+        # running another toolkit version): its row would be mislabelled.
+        raise ValueError(
+            f"link profile {cell.link!r} has other values here (fingerprint {here}) than where the "
+            f"campaign was started ({cell.link_fp}); run the same toolkit version on every worker"
+        )
     faults = FaultConfig(rates=parse_fault_spec(cell.fault))
     return TraceConfig(scenario=scenario, link=link, faults=faults)
 

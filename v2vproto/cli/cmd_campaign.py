@@ -41,7 +41,11 @@ The results table is its own checkpoint: Ctrl-C (or a lost machine) leaves
 every finished row, and the same command runs only the rest.  A table written
 under a different spec is refused: --force keeps its rows whose cell keys are
 in this grid (a key names every parameter of its run) and goes on, --new
-starts it over.  Exit status: 0 all runs ok, 1 some runs failed (their rows
+starts it over.  A replay key ends with a fingerprint of the link model's
+values (link...): rows that ran with other values of their profile (it was
+recalibrated since, or another toolkit version wrote them) are stale; their
+cells run again, the run says how many, and the old rows stay in the table
+(the report counts the new ones).  Exit status: 0 all runs ok, 1 some runs failed (their rows
 say why; --retry-errors runs them again), 2 bad usage, 130 interrupted.
 """
 
@@ -199,6 +203,8 @@ def run_run(args: argparse.Namespace) -> int:
             notes.append("dropped a half-written last row")
         if summary.other_specs:
             notes.append(f"keeps rows of other specs {', '.join(summary.other_specs)} (--force)")
+        if summary.stale:
+            err.print(_stale_note(summary.stale_rows, summary.stale, summary.stale_unfingerprinted, output))
         err.print(
             f"campaign {spec.name}: {summary.cells} cells, {summary.skipped} already done, "
             f"{summary.cells - summary.skipped} to run on {summary.backend} -> {output}"
@@ -246,10 +252,33 @@ def run_run(args: argparse.Namespace) -> int:
     return int(ExitCode.FAILURE if summary.errors else ExitCode.OK)
 
 
+def _stale_note(rows: int, cells: int, unfingerprinted: int, output: str, *, dry: bool = False) -> str:
+    """What a run (or --dry-run) says about stale rows [CMP-006]."""
+    why = []
+    if rows - unfingerprinted:
+        why.append(
+            f"{rows - unfingerprinted} ran with other values of their link profile than this toolkit's "
+            "(the profile was recalibrated since, or another toolkit version wrote them)"
+        )
+    if unfingerprinted:
+        why.append(
+            f"{unfingerprinted} {'carry' if unfingerprinted != 1 else 'carries'} no link fingerprint "
+            f"(a toolkit from before rows had one wrote {'them' if unfingerprinted != 1 else 'it'}), "
+            "so the link-model values they ran with are unknown"
+        )
+    verb = "would run" if dry else ("run" if cells != 1 else "runs")
+    return (
+        f"{output} has {rows} stale row{'s' if rows != 1 else ''}: {'; '.join(why)}. "
+        f"Their {cells} cell{'s' if cells != 1 else ''} {verb} again under this toolkit's values; "
+        "the stale rows stay in the file (the report counts the new ones)."
+    )
+
+
 def _dry_run(spec: Any, output: str, args: argparse.Namespace) -> int:
     from ..campaign.results import ResultsError, Resume, read_results
 
     done: set[str] = set()
+    resume = Resume()
     if Path(output).exists():
         try:
             _, rows = read_results(output, dedupe=False)
@@ -257,19 +286,27 @@ def _dry_run(spec: Any, output: str, args: argparse.Namespace) -> int:
             raise CliError(str(exc)) from None
         # what a run would skip (Resume.done: --retry-errors runs error rows again)
         mine = [r for r in rows if r["spec"] == spec.fingerprint() or args.force]
-        done = Resume(rows=mine).done(retry_errors=args.retry_errors)
+        resume = Resume(rows=mine)
+        done = resume.done(retry_errors=args.retry_errors)
     cells = spec.cells()
+    stale = resume.stale([c for c in cells if c.key not in done])
     if args.json:
         emit_json({
             "spec": spec.fingerprint(),
             "results": output,
-            "cells": [{"key": c.key, "done": c.key in done} for c in cells],
+            "cells": [{"key": c.key, "done": c.key in done, "stale": c.key in stale.keys} for c in cells],
         })
         return int(ExitCode.OK)
     for c in cells:
-        out.print(("done  " if c.key in done else "todo  ") + c.key)
+        out.print(("done  " if c.key in done else "stale " if c.key in stale.keys else "todo  ") + c.key)
     n_done = sum(c.key in done for c in cells)
-    err.print(f"{len(cells)} cells, {n_done} done, {len(cells) - n_done} to run (spec {spec.fingerprint()})")
+    if stale:
+        err.print(_stale_note(stale.rows, stale.cells, stale.unfingerprinted, output, dry=True))
+    err.print(
+        f"{len(cells)} cells, {n_done} done, {len(cells) - n_done} to run"
+        + (f" ({stale.cells} of them stale)" if stale else "")
+        + f" (spec {spec.fingerprint()})"
+    )
     return int(ExitCode.OK)
 
 
@@ -295,7 +332,7 @@ def _parse_level(text: str, levels: list[Any]) -> Any:
 def run_report(args: argparse.Namespace) -> int:
     from ..campaign import stats
     from ..campaign.plots import PlotError, make_plots
-    from ..campaign.results import ResultsError, read_results
+    from ..campaign.results import ResultsError, read_results, stale_link
 
     if not 0 < args.confidence < 1:
         raise CliError(f"--confidence must be between 0 and 1, got {args.confidence}")
@@ -305,6 +342,8 @@ def run_report(args: argparse.Namespace) -> int:
         raise CliError(str(exc)) from None
     ok = [r for r in rows if r["status"] == "ok"]
     failed = [r for r in rows if r["status"] != "ok"]
+    cache: dict[Any, Any] = {}
+    stale = sum(stale_link(r, cache) for r in ok)  # ran with other link-profile values [CMP-006]
     metrics = stats.metric_columns(header, ok)
     # Tables for people show the headline metrics; JSON has every one.
     shown = [m for m in HEADLINE_METRICS if m in metrics] or metrics
@@ -347,6 +386,7 @@ def run_report(args: argparse.Namespace) -> int:
             "runs": len(rows),
             "ok": len(ok),
             "failed": len(failed),
+            "stale_link": stale,
             "confidence": args.confidence,
             "metrics": metrics,
             "factors": list(stats.FACTORS),
@@ -364,9 +404,19 @@ def run_report(args: argparse.Namespace) -> int:
     _print_comparisons([c for c in compared if c.metric in shown], args.confidence, strata=args.strata)
     if failed:
         err.print(f"{len(failed)} failed runs left out (status error; see their 'error' column)")
+    if stale:
+        err.print(_stale_report_note(stale, len(ok)))
     for p in plots:
         err.print(f"wrote {p}")
     return int(ExitCode.OK)
+
+
+def _stale_report_note(stale: int, ok: int) -> str:
+    return (
+        f"{stale} of the {ok} runs reported are stale: they ran with other values of their link profile "
+        "than this toolkit's (recalibrated since, or written by another toolkit version), or do not say "
+        "which; v2v campaign run with the same campaign file and table runs them again [CMP-006]"
+    )
 
 
 def _jsonable(obj: Any) -> Any:
