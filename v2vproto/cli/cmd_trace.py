@@ -29,6 +29,8 @@ every received frame carries a ground-truth label and the expected verdict.
 EPILOG = """\
 examples:
   v2v trace generate -o t.mcap --density 150 --impairment N2 --faults spoof,replay --seed 7
+  v2v trace generate -o c.mcap --link calibrated --density 150 --impairment N3
+                                          the calibrated link profile campaigns use
   v2v trace info t.mcap
   v2v trace replay t.mcap                 the reference station over the trace
   v2v trace replay t.mcap --no-auth       the ablation: authentication disabled
@@ -101,11 +103,19 @@ def _usage(p: argparse.ArgumentParser) -> int:
 
 
 def _scenario_args(g: argparse.ArgumentParser) -> None:
+    from ..campaign.calibration import PROFILES
+
     g.add_argument("--scenario", default="all", help="episodes: all, none, or a comma list of hotspot,crossing,contingency (default all)")
     g.add_argument("--aircraft", type=int, default=40, help="number of aircraft (default 40)")
     g.add_argument("--density", type=float, default=50.0, help="vehicles per km², 50..250 (default 50)")
     g.add_argument("--impairment", default="N0", help="impairment class N0..N3 (default N0)")
-    g.add_argument("--range", type=float, default=1000.0, dest="range_m", help="effective neighbourhood range in m (default 1000)")
+    g.add_argument(
+        "--link", default="default", choices=sorted(PROFILES), metavar="PROFILE",
+        help="link-model profile, as a campaign's campaign.link names it: 'default' (the traces package's "
+        "LinkModel, the default) or 'calibrated' (the parameters fitted to the paper's communication envelope; "
+        "spec/link-model.md); the trace's link metadata records the values",
+    )
+    g.add_argument("--range", type=float, default=None, dest="range_m", help="effective neighbourhood range in m (default: the profile's, 1000)")
     g.add_argument("--faults", default="none", help="fault families, e.g. spoof,replay=0.02 or mixed (default none)")
     g.add_argument("--fault-rate", type=float, default=0.05, help="rate of families given without one (default 0.05)")
     g.add_argument("--receivers", type=int, default=1, help="receiving aircraft (default 1: the one nearest the centre)")
@@ -150,7 +160,10 @@ def _progress(description: str, total: float | None) -> Iterator[Callable[[float
 
 
 def _build_config(args: argparse.Namespace) -> Any:
-    from ..traces import FaultConfig, LinkModel, ScenarioConfig, TraceConfig, impairment_class, parse_fault_spec
+    from dataclasses import replace
+
+    from ..campaign.calibration import cell_link_model
+    from ..traces import FaultConfig, ScenarioConfig, TraceConfig, parse_fault_spec
     from ..traces.scenario import EPISODE_KINDS
 
     if not 50 <= args.density <= 250:
@@ -159,7 +172,9 @@ def _build_config(args: argparse.Namespace) -> Any:
     episodes = EPISODE_KINDS if spec == "all" else () if spec == "none" else tuple(s.strip() for s in spec.split(",") if s.strip())
     with _translate():
         scenario = ScenarioConfig(n_aircraft=args.aircraft, density=args.density, duration_s=args.duration, seed=args.seed, episodes=episodes)
-        link = LinkModel(impairment=impairment_class(args.impairment), range_m=args.range_m)
+        link = cell_link_model(args.link, args.impairment)  # the profile table campaigns use
+        if args.range_m is not None:
+            link = replace(link, range_m=args.range_m)
         faults = FaultConfig(rates=parse_fault_spec(args.faults, args.fault_rate))
         return TraceConfig(scenario=scenario, link=link, faults=faults, receivers=args.receivers)
 
