@@ -8,20 +8,26 @@ Generate the trace first (one file, or shards with different seeds that
 
     for s in 1 2; do
       v2v trace generate --aircraft 60 --density 150 --receivers 60 \\
-          --faults mixed --fault-rate 1.0 --duration 100 --seed $s -o paper$s.mcap &
+          --faults mixed --fault-rate 1.0 --duration 110 --seed $s -o paper$s.mcap &
     done; wait
     python tools/bench_paper_scale.py paper1.mcap paper2.mcap --json paper.json
 
+Two 110 s traces hold about 10.0 million frames of which about 5.26 million
+are invalid (two of 100 s held 4.78 million, short of the paper's 5.2).
+
 It prints (and with ``--json`` writes) frames, invalid messages, how many
-were rejected, bad accepts, wall seconds and frames per second.  Jobs are
-(trace, receiver partition) pairs (:func:`v2vproto.perf.replay_parallel`);
-the merged result equals a serial replay's.
+were rejected, bad accepts, wall seconds, frames per second, each job's CPU
+seconds and the load average before and after (on a shared machine the wall
+time depends on what else runs).  Jobs are (trace, receiver partition) pairs
+(:func:`v2vproto.perf.replay_parallel`); the merged result equals a serial
+replay's.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -42,9 +48,12 @@ def main(argv: list[str] | None = None) -> int:
 
     workers = args.workers or default_workers()
     meta = [read_metadata(p)[0] for p in args.traces]
+    cpu: list[float] = []
+    load_before = os.getloadavg() if hasattr(os, "getloadavg") else None
     t0 = time.perf_counter()
-    result = replay_parallel(args.traces, workers=workers)
+    result = replay_parallel(args.traces, workers=workers, cpu_seconds=cpu)
     wall = time.perf_counter() - t0
+    load_after = os.getloadavg() if hasattr(os, "getloadavg") else None
     doc = {
         "traces": [str(Path(p)) for p in args.traces],
         "densities": sorted({m.get("scenario", {}).get("density") for m in meta if isinstance(m.get("scenario"), dict)} - {None}),
@@ -57,6 +66,11 @@ def main(argv: list[str] | None = None) -> int:
         "genuineRejected": result.genuine_rejected,
         "wallSeconds": round(wall, 1),
         "framesPerSecond": round(result.frames / wall, 1),
+        "jobCpuSeconds": [round(c, 1) for c in cpu],
+        "cpuMicrosecondsPerFrame": round(sum(cpu) / result.frames * 1e6, 1) if result.frames else None,
+        "loadAverageBefore": None if load_before is None else [round(x, 2) for x in load_before],
+        "loadAverageAfter": None if load_after is None else [round(x, 2) for x in load_after],
+        "badAcceptsByLabel": dict(sorted(result.bad_accepts_by_label.items())),
         "byLabel": result.table(),
     }
     print(
@@ -64,6 +78,11 @@ def main(argv: list[str] | None = None) -> int:
         f"{result.bad_accepts} bad accepts; {result.genuine:,} genuine) in {wall:.1f} s on {workers} workers "
         f"= {result.frames / wall:,.0f} frames/s"
     )
+    if result.frames:
+        print(
+            f"job CPU {', '.join(f'{c:.0f}' for c in cpu)} s ({sum(cpu) / result.frames * 1e6:.1f} µs/frame); "
+            f"load average {load_before and round(load_before[0], 2)} before, {load_after and round(load_after[0], 2)} after"
+        )
     if args.json:
         Path(args.json).write_text(json.dumps(doc, indent=2) + "\n")
     return 0

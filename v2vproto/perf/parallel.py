@@ -10,8 +10,11 @@ sender) sequence and information-age state never crosses a partition, and
 the trace-level counts go to partition 0.  Results are merged in job order,
 so the floating-point sums are the same on every run.
 
-Each worker reads the whole trace and skips the other partitions'
-receivers, so the reading cost is not divided; the station work is.
+A worker of a receiver partition still reads the whole trace, but passes
+over the other partitions' messages without decoding them (it decompresses
+their chunks and reads each message's header: well under a microsecond a
+frame, against about 100 µs a frame of station work), so sharing a trace
+costs little.
 """
 
 from __future__ import annotations
