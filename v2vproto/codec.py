@@ -122,10 +122,9 @@ def _split_asn1tools_error(exc: Exception, type_name: str) -> tuple[str, str]:
 class Codec:
     """One ASN.1 encoding over a set of modules; compiled on first use."""
 
-    def __init__(self, files: tuple[str, ...], codec: str, rule_prefix: str) -> None:
+    def __init__(self, files: tuple[str, ...], codec: str) -> None:
         self._files = tuple(str(resource_path("asn1", name)) for name in files)
         self._codec = codec
-        self._rule_prefix = rule_prefix
         #: Use the generated fast path (UPER only); asn1tools stays the reference.
         self.fast = codec == "uper" and os.environ.get("V2V_FAST_CODEC", "1") != "0"
         self._fast_dec: dict[str, Any] = {}
@@ -379,13 +378,13 @@ def _compile(files: tuple[str, ...], codec: str) -> Any:
 @cache
 def application() -> Codec:
     """The UPER codec for the application messages (V2V-Tactical)."""
-    return Codec(APPLICATION_MODULES, "uper", "ENC")
+    return Codec(APPLICATION_MODULES, "uper")
 
 
 @cache
 def security() -> Codec:
     """The canonical OER codec for the IEEE 1609.2 envelope and certificates."""
-    return Codec(SECURITY_MODULES, "oer", "SEC")
+    return Codec(SECURITY_MODULES, "oer")
 
 
 # -- The top-level PDU --------------------------------------------------------
