@@ -68,3 +68,19 @@ def test_link_help_and_a_bad_profile(capsys: pytest.CaptureFixture[str], tmp_pat
         main(["trace", "generate", "-o", str(tmp_path / "x.mcap"), "--link", "bogus"])
     assert exc.value.code == 2 and "invalid choice: 'bogus'" in capsys.readouterr().err
     assert not (tmp_path / "x.mcap").exists()
+
+
+@pytest.mark.rule("TRC-023", "TRC-024")
+def test_trace_info_shows_the_parameters_that_differ_from_the_defaults(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    plain, calibrated = tmp_path / "p.mcap", tmp_path / "c.mcap"
+    assert main(["trace", "generate", "-o", str(plain), *SHORT]) == 0
+    assert main(["trace", "generate", "-o", str(calibrated), *SHORT, "--link", "calibrated"]) == 0
+    capsys.readouterr()
+    assert main(["trace", "info", str(plain)]) == 0
+    lines = {line.split()[0]: line for line in capsys.readouterr().out.splitlines() if line.startswith("  ")}
+    assert lines["model"].split(None, 1)[1] == "defaults"
+    assert main(["trace", "info", str(calibrated)]) == 0
+    shown = {line.split()[0]: line for line in capsys.readouterr().out.splitlines() if line.startswith("  ")}["model"]
+    for name, value in CALIBRATED.items():
+        if name != "range_m" and value != STRUCTURE_DEFAULTS.get(name, LinkModel().to_dict().get(name)):
+            assert f"{name}={value:g}" in shown if isinstance(value, float) else f"{name}={value}" in shown, (name, shown)

@@ -245,6 +245,7 @@ def run_info(args: argparse.Namespace) -> int:
     out.print(f"[bold]{escape(args.trace)}[/]  ({meta['format']})")
     out.print(f"  scenario   {scn['n_aircraft']} aircraft, {scn['density']} veh/km², {scn['duration_s']} s, seed {scn['seed']}, episodes {', '.join(scn['episodes']) or 'none'}")
     out.print(f"  link       {imp['name']} ({imp['mean_latency_ms']} ms / {imp['jitter_ms']} ms / {imp['loss'] * 100:g} %), range {link['range_m']} m")
+    out.print(f"  model      {escape(_model_changes(link))}")
     rates = meta["faults"]["rates"]
     out.print(f"  faults     {', '.join(f'{k}={v}' for k, v in rates.items()) or 'none'}")
     out.print(f"  receivers  {', '.join(str(r) for r in meta['receivers'])}")
@@ -253,6 +254,21 @@ def run_info(args: argparse.Namespace) -> int:
     if summary:
         out.print(f"  frames     " + ", ".join(f"{k} {v}" for k, v in summary.get("frames", {}).items()))
     return int(ExitCode.OK)
+
+
+def _model_changes(link: dict[str, Any]) -> str:
+    """The link parameters that differ from the model's defaults (a calibrated
+    trace shows its profile here), or "defaults" [TRC-023], [TRC-024]."""
+    from ..traces import LinkModel
+    from ..traces.link import STRUCTURE_DEFAULTS
+
+    defaults = {**LinkModel().to_dict(), **STRUCTURE_DEFAULTS}
+    changed = [
+        f"{name}={value:g}" if isinstance(value, float) else f"{name}={value}"
+        for name, value in link.items()
+        if name not in ("impairment", "range_m") and name in defaults and value != defaults[name]
+    ]
+    return ", ".join(changed) if changed else "defaults"
 
 
 # -- replay -----------------------------------------------------------------------
