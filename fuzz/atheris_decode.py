@@ -33,7 +33,7 @@ with atheris.instrument_imports(include=["v2vproto", "asn1tools"]):
     from v2vproto.codec import DecodeError
 
 _app = _codec.application()
-_ref = _codec.Codec(_codec.APPLICATION_MODULES, "uper", "ENC")
+_ref = _codec.Codec(_codec.APPLICATION_MODULES, "uper")
 _ref.fast = False
 _sec = _codec.security()
 _TARGETS = [

@@ -29,15 +29,15 @@ def codecs() -> dict[str, Codec]:
     return {
         "application": v2v_codec.application(),
         "security": v2v_codec.security(),
-        "zoo-uper": Codec(tuple(str(p) for p in (*_ZOO, _ZOO_CLASSES)), "uper", "ZOO"),
-        "zoo-oer": Codec(tuple(str(p) for p in _ZOO), "oer", "ZOO"),
+        "zoo-uper": Codec(tuple(str(p) for p in (*_ZOO, _ZOO_CLASSES)), "uper"),
+        "zoo-oer": Codec(tuple(str(p) for p in _ZOO), "oer"),
     }
 
 
 @cache
 def reference_application() -> Codec:
     """The application codec without the generated fast path (asn1tools only)."""
-    ref = Codec(v2v_codec.APPLICATION_MODULES, "uper", "ENC")
+    ref = Codec(v2v_codec.APPLICATION_MODULES, "uper")
     ref.fast = False
     return ref
 

@@ -77,7 +77,7 @@ def test_codec_uper_open_type_decode() -> None:
 def test_codec_uper_empty_pdu_without_fast_path() -> None:
     # asn1tools UPER encodes a PDU of no bits (NULL) as no octets; X.691 11.1
     # requires one zero octet, which the codec now writes (fixed; was an xfail).
-    codec = Codec((KNOWN,), "uper", "T")
+    codec = Codec((KNOWN,), "uper")
     codec.fast = False
     assert codec.encode("Nothing", None) == b"\x00"
     assert codec.decode("Nothing", b"\x00") is None

@@ -108,7 +108,7 @@ def test_a_new_type_is_generated_without_edits(tmp_path) -> None:
         "Brand ::= SEQUENCE { id INTEGER (5..9), tags SEQUENCE (SIZE (2)) OF IA5String (SIZE (3)), ... }\n"
         "END\n"
     )
-    codec = Codec((str(module),), "uper", "T")
+    codec = Codec((str(module),), "uper")
     value = find(values_for(codec, "Brand"), lambda v: True)
     assert 5 <= value["id"] <= 9 and len(value["tags"]) == 2 and all(len(t) == 3 for t in value["tags"])
     assert codec.decode("Brand", codec.encode("Brand", value)) == value
