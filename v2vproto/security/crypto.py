@@ -71,9 +71,12 @@ def hashed_id3(octets: bytes) -> bytes:
     return hashlib.sha256(octets).digest()[-3:]
 
 
-def signing_input(data: bytes, signer_octets: bytes) -> bytes:
-    """The 64-octet 1609.2 message: SHA-256(data) || SHA-256(signer certificate)."""
-    return hashlib.sha256(data).digest() + hashlib.sha256(signer_octets).digest()
+def signing_input(data: bytes, signer_octets: bytes, signer_hash: bytes | None = None) -> bytes:
+    """The 64-octet 1609.2 message: SHA-256(data) || SHA-256(signer certificate).
+    ``signer_hash`` is the second half when the caller has it already."""
+    if signer_hash is None:
+        signer_hash = hashlib.sha256(signer_octets).digest()
+    return hashlib.sha256(data).digest() + signer_hash
 
 
 def sign_1609(
@@ -104,10 +107,8 @@ def verify_1609(
     si = int.from_bytes(s, "big") if isinstance(s, (bytes, bytearray)) else int(s)
     if not (0 < ri < CURVE_ORDER and 0 < si < CURVE_ORDER):
         return False
-    if signer_hash is None:
-        signer_hash = hashlib.sha256(signer_octets).digest()
     try:
-        public_key.verify(encode_dss_signature(ri, si), hashlib.sha256(data).digest() + signer_hash, _ALG)
+        public_key.verify(encode_dss_signature(ri, si), signing_input(data, signer_octets, signer_hash), _ALG)
     except InvalidSignature:
         return False
     return True

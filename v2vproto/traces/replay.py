@@ -278,7 +278,9 @@ def replay_trace(
         if is_genuine is None:
             if len(labels) >= _DISTINCT_LABELS:
                 _add_counts(res, counts, labels, outcomes)
-                counts.clear(), labels.clear(), genuine.clear()
+                counts.clear()
+                labels.clear()
+                genuine.clear()
             labels[lid] = label  # keeps the object, hence its id, alive
             genuine[lid] = is_genuine = label is not None and not label.invalid and label.kind == "genuine"
         key = (lid, id(outcome), verdict.reason)
