@@ -214,12 +214,17 @@ def test_signing_is_deterministic_and_r_is_x_only():
 
 
 @pytest.mark.rule("SEC-012")
-def test_compressed_rsig_is_accepted_as_r():
+@pytest.mark.parametrize("tag", [0x81, 0x82, 0x83])
+def test_rsig_other_than_x_only_is_rejected(tag):
+    """One encoding of a signature: rSig x-only.  A compressed form carrying the
+    same x (it would verify) is a second encoding, so it is refused."""
     f = bytearray(frame())
-    f[-65] = 0x82  # rSig: compressed-y-0 carrying the same x
-    p = parse_envelope(bytes(f))
-    assert p.signature.form == "compressed-y-0"
-    assert verify_signature(p, cred().certificate.public_key, cred().certificate.coer)
+    f[-65] = tag
+    e = _err(bytes(f))
+    assert e.reason == Reason.INVALID_INPUT and e.rule == "SEC-012"
+    uncompressed = frame()[:-65] + b"\x84" + frame()[-64:-32] + bytes(32) + frame()[-32:]
+    e = _err(uncompressed)
+    assert e.reason == Reason.INVALID_INPUT and e.rule == "SEC-012"
 
 
 @pytest.mark.rule("SEC-013")

@@ -19,21 +19,25 @@ from typing import Any
 
 from cryptography.hazmat.primitives.asymmetric import ec
 
-from ..codec import CodecError
+from cryptography.exceptions import InvalidSignature
+
 from ..reasons import Reason
-from . import _oer
+from . import _coer, _oer
 from .crypto import compress_point, hashed_id3, hashed_id8, load_point, sign_1609, verify_1609
 from .errors import CertificateError
+from .ssp import OpaqueSsp
 
 __all__ = [
     "DURATION_SECONDS",
     "Certificate",
     "Credential",
     "IssuePermission",
+    "LazyPublicKey",
     "group_permissions",
     "hashed_id3",
     "hashed_id8",
     "issue_certificate",
+    "read_parts",
 ]
 
 #: Seconds per unit of each Duration alternative (a year is 31556952 s).
@@ -47,8 +51,47 @@ DURATION_SECONDS: dict[str, float] = {
     "years": 31_556_952,
 }
 
-# Octets of the Signature encodings the profile accepts, by rSig form.
-_SIG_LEN = {"x-only": 66, "compressed-y-0": 66, "compressed-y-1": 66, "uncompressedP256": 98}
+
+
+def read_parts(data: bytes, pos: int, end: int) -> tuple[dict[str, Any], int, int, int]:
+    """The strict canonical read of one certificate (:func:`._coer.read_certificate`):
+    (value, toBeSigned start, toBeSigned end, end), or :class:`CertificateError`
+    naming the rule the octets break [PKI-001], [PKI-004], [PKI-005]."""
+    try:
+        return _coer.read_certificate(data, pos, end)
+    except _coer.Fault as fault:
+        raise CertificateError(Reason.INVALID_CERTIFICATE, fault.detail, fault.rule) from None
+
+
+class LazyPublicKey:
+    """A certificate's verification key, decompressed on first use.
+
+    Point decompression costs nearly as much as a verify, so a certificate
+    that arrives with a frame (perhaps junk) does not pay it until a
+    signature is to be checked with its key.  A point that is not on the curve
+    verifies nothing (:meth:`verify` raises InvalidSignature)."""
+
+    __slots__ = ("point", "_key")
+
+    def __init__(self, form: str, x: bytes) -> None:
+        self.point = (form, bytes(x))
+        self._key: ec.EllipticCurvePublicKey | None = None
+
+    def load(self) -> ec.EllipticCurvePublicKey:
+        """The key (raises ValueError for a point not on the curve)."""
+        if self._key is None:
+            self._key = load_point(*self.point)
+        return self._key
+
+    def verify(self, signature: bytes, data: bytes, algorithm: Any) -> None:
+        try:
+            key = self.load()
+        except ValueError:
+            raise InvalidSignature from None
+        key.verify(signature, data, algorithm)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.load(), name)
 
 
 @dataclass(frozen=True)
@@ -79,11 +122,14 @@ class IssuePermission:
             return True
         if rng[0] == "bitmap":
             value, mask = rng[1], rng[2]
-            if ssp is None or len(ssp) != len(value):
+            # an opaque SSP is never within a bitmap range [PKI-010]
+            if ssp is None or isinstance(ssp, OpaqueSsp) or len(ssp) != len(value):
                 return False
             return all((s & m) == (v & m) for s, v, m in zip(ssp, value, mask))
         if rng[0] == "opaque":
-            return (ssp or b"") in rng[1]
+            if ssp is None:
+                return b"" in rng[1]
+            return isinstance(ssp, OpaqueSsp) and bytes(ssp) in rng[1]
         return False
 
     def contains(self, other: IssuePermission) -> bool:
@@ -168,7 +214,7 @@ class Certificate:
     tbs_octets: bytes = field(repr=False)
     hashed_id8: bytes
     hashed_id3: bytes = field(repr=False)
-    public_key: ec.EllipticCurvePublicKey = field(repr=False)
+    public_key: ec.EllipticCurvePublicKey | LazyPublicKey = field(repr=False)
     issuer_digest: bytes | None  # None when self-signed
     validity: tuple[int, int]  # Time32 start, end
     psid_ssps: Mapping[int, bytes | None]
@@ -204,74 +250,56 @@ class Certificate:
 
     @classmethod
     def from_bytes(cls, coer: bytes) -> Certificate:
-        """Decode and profile-check one certificate (the whole of ``coer``)."""
+        """Read and profile-check one certificate (the whole of ``coer``) with
+        the strict canonical reader: any encoding but the canonical one is
+        INVALID_CERTIFICATE [PKI-004]."""
         coer = bytes(coer)
-        try:
-            value, used = _oer.decode_prefix("Certificate", coer)
-        except CodecError as exc:
-            raise CertificateError(Reason.INVALID_CERTIFICATE, f"does not decode: {exc.reason}", "PKI-001") from None
+        cert, used = cls.read(coer, 0, len(coer))
         if used != len(coer):
             raise CertificateError(
                 Reason.INVALID_CERTIFICATE, f"{len(coer) - used} trailing byte(s) after the certificate", "PKI-001"
             )
-        return cls._from_value(coer, value)
+        return cert
 
     @classmethod
-    def _from_value(cls, coer: bytes, value: dict[str, Any]) -> Certificate:
-        def bad(detail: str) -> CertificateError:
-            return CertificateError(Reason.INVALID_CERTIFICATE, detail, "PKI-001")
+    def read(cls, data: bytes, pos: int, end: int) -> tuple[Certificate, int]:
+        """Read one certificate at ``data[pos:]`` (not past ``end``): (the
+        certificate, the position after it).  One linear pass; raises
+        :class:`CertificateError` only."""
+        value, tbs_start, tbs_end, stop = read_parts(data, pos, end)
+        return cls.build(data[pos:stop], value, data[tbs_start:tbs_end]), stop
 
-        if value["type"] != "explicit":
-            raise bad("only explicit certificates are supported")
-        sig = value.get("signature")
-        if sig is None or sig[0] != "ecdsaNistP256Signature":
-            raise bad("an explicit certificate needs an ecdsaNistP256Signature")
-        rform, rvalue = sig[1]["rSig"]
-        if rform not in _SIG_LEN:
-            raise bad(f"rSig form {rform} is not a signature")
-        r = bytes(rvalue["x"]) if rform == "uncompressedP256" else bytes(rvalue)
-        s = bytes(sig[1]["sSig"])
+    @classmethod
+    def build(cls, coer: bytes, value: dict[str, Any], tbs_octets: bytes) -> Certificate:
+        """A certificate from its octets and the value the strict reader read
+        from them (:func:`read_parts`); checks what the reader leaves to
+        semantics (duplicate PSIDs)."""
+        sig = value["signature"][1]
+        r, s = bytes(sig["rSig"][1]), bytes(sig["sSig"])
         issuer_kind, issuer_value = value["issuer"]
-        if issuer_kind == "self":
-            if issuer_value != "sha256":
-                raise bad("self-signed certificates must use sha256")
-            issuer_digest = None
-            issuer_len = 2
-        elif issuer_kind == "sha256AndDigest":
-            issuer_digest = bytes(issuer_value)
-            issuer_len = 9
-        else:
-            raise bad(f"issuer {issuer_kind} is not supported")
+        issuer_digest = None if issuer_kind == "self" else bytes(issuer_value)
         tbs = value["toBeSigned"]
-        vki_kind, vki = tbs["verifyKeyIndicator"]
-        if vki_kind != "verificationKey" or vki[0] != "ecdsaNistP256":
-            raise bad("verifyKeyIndicator must be an ecdsaNistP256 verificationKey")
-        if vki[1][0] not in ("compressed-y-0", "compressed-y-1"):
-            raise bad("the verification key must be a compressed point (canonical form)")
-        try:
-            public_key = load_point(*vki[1])
-        except ValueError as exc:
-            raise bad(f"verification key: {exc}") from None
-        if "region" in tbs:
-            raise bad("certificates of this profile carry no region")
-        if coer[3 + issuer_len] & 0x80:  # the extension bit of toBeSigned's preamble
-            raise bad("certificates of this profile carry no toBeSigned extension component")
-        if "appPermissions" not in tbs and "certIssuePermissions" not in tbs:
-            raise bad("neither appPermissions nor certIssuePermissions present")
         psid_ssps: dict[int, bytes | None] = {}
-        for entry in tbs.get("appPermissions", []):
+        for entry in tbs.get("appPermissions", ()):
             if entry["psid"] in psid_ssps:
-                raise bad(f"PSID {entry['psid']} appears twice in appPermissions")
+                raise CertificateError(
+                    Reason.INVALID_CERTIFICATE, f"PSID {entry['psid']} appears twice in appPermissions", "PKI-001"
+                )
             ssp = entry.get("ssp")
-            psid_ssps[entry["psid"]] = None if ssp is None else bytes(ssp[1])
+            if ssp is None:
+                psid_ssps[entry["psid"]] = None
+            elif ssp[0] == "bitmapSsp":
+                psid_ssps[entry["psid"]] = bytes(ssp[1])
+            else:  # an opaque SSP is never read as a bitmap [PKI-010]
+                psid_ssps[entry["psid"]] = OpaqueSsp(ssp[1])
         issue = tuple(
             IssuePermission(
                 psids=_ranges(g["subjectPermissions"]),
                 min_chain_length=g.get("minChainLength", 1),
                 chain_length_range=g.get("chainLengthRange", 0),
-                app=bool(g.get("eeType", (b"\x80", 1))[0][0] & 0x80),
+                app=bool(g.get("eeType", (b"\x80", 8))[0][0] & 0x80),
             )
-            for g in tbs.get("certIssuePermissions", [])
+            for g in tbs.get("certIssuePermissions", ())
         )
         period = tbs["validityPeriod"]
         unit, count = period["duration"]
@@ -282,19 +310,18 @@ class Certificate:
         id_kind, id_value = tbs["id"]
         if id_kind == "binaryId":
             if len(id_value) != 4:
-                raise bad("binaryId must be the 4-octet station ID")
+                raise CertificateError(Reason.INVALID_CERTIFICATE, "binaryId must be the 4-octet station ID", "PKI-003")
             station_id = int.from_bytes(id_value, "big")
         elif id_kind == "name":
             name = id_value
-        sig_len = _SIG_LEN[rform]
-        tbs_octets = coer[3 + issuer_len : len(coer) - sig_len]
-        return cls(
+        digest = hashlib.sha256(coer).digest()
+        cert = cls(
             coer=coer,
             value=value,
             tbs_octets=tbs_octets,
-            hashed_id8=hashed_id8(coer),
-            hashed_id3=hashed_id3(coer),
-            public_key=public_key,
+            hashed_id8=digest[-8:],
+            hashed_id3=digest[-3:],
+            public_key=LazyPublicKey(*tbs["verifyKeyIndicator"][1][1]),
             issuer_digest=issuer_digest,
             validity=(start, end),
             psid_ssps=psid_ssps,
@@ -303,6 +330,8 @@ class Certificate:
             name=name,
             signature=(r, s),
         )
+        cert.__dict__["sha256"] = digest  # the cached_property, computed once here
+        return cert
 
     def describe(self) -> dict[str, Any]:
         """A JSON-ready summary."""

@@ -11,30 +11,35 @@ On the wire (canonical OER)::
     <signer>                80 <HashedId8> | 81 01 01 <Certificate> | 82
     80 <rSig> <sSig>        ecdsaNistP256Signature
 
-:func:`parse_envelope` reads a frame once, slicing the received ``tbsData``
-octets (never re-encoding them) and decoding only the parts that vary; the
-common profile shape is parsed by structure, anything else through the OER
-codec.  Every failure is one :class:`EnvelopeError`.
+:func:`parse_envelope` reads a frame once with a strict reader of canonical
+OER, slicing the received ``tbsData`` octets (never re-encoding them): linear
+in the frame, one encoding accepted for each value, and every other encoding
+(padding bits, non-minimal lengths, quantities or integers, DEFAULT values
+sent, extension bits, other rSig forms, trailing octets) rejected with the
+rule that forbids it.  Carried certificates are read by the same reader
+(:mod:`._coer`) into :class:`~.certificates.Certificate` objects, once.
+Every failure is one :class:`EnvelopeError`.
 """
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any
 
 from cryptography.hazmat.primitives.asymmetric import ec
 
-from ..codec import CodecError
 from ..reasons import Reason
-from . import _oer
-from .certificates import Credential
-from .crypto import hashed_id8, sign_1609, verify_1609
-from .errors import EnvelopeError
+from . import _coer, _oer
+from .certificates import Certificate, Credential, read_parts
+from .crypto import sign_1609, verify_1609
+from .errors import CertificateError, EnvelopeError
 
 __all__ = [
     "DEFAULT_PSID",
     "DEFAULT_PSID_PENCODED",
     "SIGNER_KINDS",
+    "CertificateMemo",
     "EnvelopeError",
     "Location",
     "SignatureValue",
@@ -102,6 +107,9 @@ class SignedFrame:
     signature: SignatureValue
     #: certificates after the first in a ``certificate`` signer (issuers), COER
     extra_certificates: tuple[bytes, ...] = ()
+    #: a ``certificate`` signer's certificates, read once by the parse (the
+    #: signer's first): nothing downstream needs to decode them again
+    certificates: tuple[Certificate, ...] = ()
 
     def describe(self) -> dict[str, Any]:
         """A JSON-ready summary of the envelope."""
@@ -179,46 +187,76 @@ def sign_data(
 # -- parsing ------------------------------------------------------------------
 
 
-#: Certificate octets that decoded before (bounded) -> their HashedId8, so
-#: that a sender's once-a-second certificate frame is neither decoded nor
-#: hashed again each time.
-_KNOWN_CERTIFICATES: dict[bytes, bytes] = {}
-_KNOWN_LIMIT = 1024
+class CertificateMemo:
+    """Certificates a receiver has read before, by their exact octets, so that
+    a sender's once-a-second certificate frame is neither read nor hashed
+    again each time.
 
+    The memo holds parse results only (never trust: an entry is a certificate
+    that is *well formed*, whose chain may not validate), and it is reachable
+    by unauthenticated input, so each receiver owns one and it is bounded in
+    entries and in octets, least recently used first out.  Losing an entry
+    costs one more read, nothing else."""
 
-def _remember_certificate(octets: bytes) -> bytes:
-    """Remember ``octets`` (a certificate that decoded); returns its HashedId8."""
-    if len(_KNOWN_CERTIFICATES) >= _KNOWN_LIMIT:
-        _KNOWN_CERTIFICATES.pop(next(iter(_KNOWN_CERTIFICATES)))
-    digest = _KNOWN_CERTIFICATES[octets] = hashed_id8(octets)
-    return digest
+    __slots__ = ("max_entries", "max_octets", "octets", "_entries")
+
+    def __init__(self, *, max_entries: int = 1024, max_octets: int = 1 << 20) -> None:
+        if max_entries < 0 or max_octets < 0:
+            raise ValueError("memo bounds must be >= 0")
+        self.max_entries = max_entries
+        self.max_octets = max_octets
+        self.octets = 0
+        self._entries: OrderedDict[bytes, Certificate] = OrderedDict()
+
+    def get(self, coer: bytes) -> Certificate | None:
+        cert = self._entries.get(coer)
+        if cert is not None:
+            self._entries.move_to_end(coer)
+        return cert
+
+    def put(self, cert: Certificate) -> None:
+        coer = cert.coer
+        if coer in self._entries or len(coer) > self.max_octets:
+            return
+        self._entries[coer] = cert
+        self.octets += len(coer)
+        while len(self._entries) > self.max_entries or self.octets > self.max_octets:
+            old, _ = self._entries.popitem(last=False)
+            self.octets -= len(old)
+
+    def __len__(self) -> int:
+        return len(self._entries)
 
 
 def _bad(detail: str, reason: Reason = Reason.INVALID_INPUT, rule: str = "SEC-002") -> EnvelopeError:
     return EnvelopeError(reason, detail, rule)
 
 
+def _noncanonical(detail: str) -> EnvelopeError:
+    return EnvelopeError(Reason.INVALID_INPUT, detail, "SEC-001")
+
+
 def _read_length(frame: bytes, pos: int) -> tuple[int, int]:
-    """(length, next position) of a canonical OER length determinant."""
-    if pos >= len(frame):
-        raise _bad("frame ends inside a length determinant")
-    first = frame[pos]
-    if first < 0x80:
-        return first, pos + 1
-    n = first & 0x7F
-    if n == 0 or n > 4 or pos + 1 + n > len(frame):
-        raise _bad("bad length determinant")
-    value = int.from_bytes(frame[pos + 1 : pos + 1 + n], "big")
-    if value < 0x80 or frame[pos + 1] == 0:
-        raise _bad("non-canonical length determinant")
-    return value, pos + 1 + n
+    """(length, next position) of a canonical OER length determinant [SEC-001]."""
+    try:
+        return _coer.read_length(frame, pos, len(frame), "SEC-001")
+    except _coer.Fault as fault:
+        raise _bad(fault.detail, rule=fault.rule) from None
 
 
-def parse_envelope(frame: bytes) -> SignedFrame:
-    """Parse a signed frame of the profile; raises :class:`EnvelopeError` only."""
-    if not isinstance(frame, (bytes, bytearray, memoryview)):
-        raise _bad("frame is not bytes")
-    frame = bytes(frame)
+def parse_envelope(frame: bytes, memo: CertificateMemo | None = None) -> SignedFrame:
+    """Parse a signed frame of the profile with the strict canonical reader:
+    one pass, linear in the frame; every encoding but the canonical one and
+    every value outside the profile raises :class:`EnvelopeError` (only) with
+    the rule that forbids it [SEC-001]..[SEC-006], [SEC-012], [SEC-021].
+
+    ``memo`` is the receiver's :class:`CertificateMemo`: a carried certificate
+    whose octets it holds is not read again (a station passes its own; without
+    one every certificate is read)."""
+    if frame.__class__ is not bytes:
+        if not isinstance(frame, (bytes, bytearray, memoryview)):
+            raise _bad("frame is not bytes")
+        frame = bytes(frame)
     end = len(frame)
     if end < 3:
         raise _bad("frame too short for an Ieee1609Dot2Data")
@@ -230,22 +268,20 @@ def parse_envelope(frame: bytes) -> SignedFrame:
         raise _bad("bad Ieee1609Dot2Content tag")
     if frame[2] != 0x00:
         raise _bad("hashId is not sha256", Reason.UNSUPPORTED_CONTENT_TYPE, "SEC-004")
-    tbs_start = 3
     try:
-        fast = _parse_tbs_fast(frame, tbs_start)
+        tbs_end, payload, psid, gen, exp, loc = _read_tbs(frame, 3)
     except IndexError:
         raise _bad("frame ends inside tbsData") from None
-    if fast is None:
-        fast = _parse_tbs_slow(frame, tbs_start)
-    tbs_end, payload, psid, gen, exp, loc = fast
-    tbs = frame[tbs_start:tbs_end]
+    tbs = frame[3:tbs_end]
     pos = tbs_end
     if pos >= end:
         raise _bad("frame ends before the signer")
     tag = frame[pos]
     pos += 1
     extra: tuple[bytes, ...] = ()
+    certs: tuple[Certificate, ...] = ()
     signer_cert: bytes | None = None
+    parts: list[tuple[int, int, dict[str, Any], int, int]] = []
     if tag == 0x80:
         if pos + 8 > end:
             raise _bad("frame ends inside the signer digest")
@@ -253,73 +289,83 @@ def parse_envelope(frame: bytes) -> SignedFrame:
         pos += 8
     elif tag == 0x81:
         kind = "certificate"
-        qlen, pos = _read_length(frame, pos)
-        if qlen == 0 or pos + qlen > end:
-            raise _bad("bad certificate count")
-        count = int.from_bytes(frame[pos : pos + qlen], "big")
-        pos += qlen
+        try:
+            count, pos = _coer.read_quantity(frame, pos, end, "SEC-001")
+        except _coer.Fault as fault:
+            raise _bad(fault.detail, rule=fault.rule) from None
         if count < 1:
             raise _bad("signer certificate list is empty", rule="SEC-021")
         if count > 4:
             raise _bad("more than 4 signer certificates", Reason.CHAIN_WAS_TOO_LONG, "SEC-021")
-        certs = []
         digest = None
+        known = None
         # the common case, one certificate and an x-only signature: a certificate
-        # seen before is recognised by its octets without decoding or hashing it again
-        if count == 1 and end - 66 > pos:
-            known = frame[pos : end - 66]
-            digest = _KNOWN_CERTIFICATES.get(known)
-            if digest is not None:
-                certs.append(known)
-                pos = end - 66
-                count = 0
-        for _ in range(count):
-            try:
-                _, used = _oer.decode_prefix("Certificate", frame[pos:])
-            except CodecError as exc:
-                raise _bad(f"signer certificate does not decode: {exc.reason}", Reason.INVALID_CERTIFICATE) from None
-            certs.append(frame[pos : pos + used])
-            pos += used
-            remembered = _remember_certificate(certs[-1])
-            if digest is None:  # the first certificate is the signer's
-                digest = remembered
-        signer_cert, extra = certs[0], tuple(certs[1:])
+        # read before is recognised by its octets without reading or hashing it again
+        if memo is not None and count == 1 and end - 66 > pos:
+            known = memo.get(frame[pos : end - 66])
+        if known is not None:
+            certs = (known,)
+            pos = end - 66
+        else:
+            for _ in range(count):
+                try:
+                    value, tbs_a, tbs_b, stop = read_parts(frame, pos, end)
+                except CertificateError as exc:
+                    raise _bad(f"signer certificate: {exc.detail}", exc.reason, exc.rule) from None
+                parts.append((pos, stop, value, tbs_a, tbs_b))
+                pos = stop
     elif tag == 0x82:
         kind, digest = "self", None
     else:
         raise _bad("unsupported SignerIdentifier alternative", Reason.UNSUPPORTED_CONTENT_TYPE, "SEC-004")
-    # signature: ecdsaNistP256Signature only
+    # signature: ecdsaNistP256Signature, rSig x-only [SEC-012]
     if pos + 2 > end:
         raise _bad("frame ends before the signature")
     if frame[pos] != 0x80:
         raise _bad("signature is not ecdsaNistP256Signature", Reason.UNSUPPORTED_CONTENT_TYPE, "SEC-004")
-    rtag = frame[pos + 1]
+    if frame[pos + 1] != 0x80:
+        raise _bad(f"rSig must be x-only (tag 80), not {frame[pos + 1]:02x}", rule="SEC-012")
     pos += 2
-    if rtag == 0x80:
-        form, rlen = "x-only", 32
-    elif rtag in (0x82, 0x83):
-        form, rlen = ("compressed-y-0" if rtag == 0x82 else "compressed-y-1"), 32
-    elif rtag == 0x84:
-        form, rlen = "uncompressedP256", 64
-    else:
-        raise _bad("rSig is not a point or an x value")
-    if pos + rlen + 32 != end:
-        if pos + rlen + 32 < end:
-            raise _bad(f"{end - pos - rlen - 32} trailing byte(s) after the frame", rule="SEC-002")
+    if pos + 64 != end:
+        if pos + 64 < end:
+            raise _bad(f"{end - pos - 64} trailing byte(s) after the frame", rule="SEC-002")
         raise _bad("frame ends inside the signature")
-    r = frame[pos : pos + 32]
-    s = frame[pos + rlen : pos + rlen + 32]
+    if parts:
+        # the whole frame is read: only now are certificates built (and hashed)
+        try:
+            certs = tuple(Certificate.build(frame[a:b], v, frame[ta:tb]) for a, b, v, ta, tb in parts)
+        except CertificateError as exc:
+            raise _bad(f"signer certificate: {exc.detail}", exc.reason, exc.rule) from None
+        if memo is not None:
+            for cert in certs:
+                memo.put(cert)
+    if certs:
+        signer_cert, extra = certs[0].coer, tuple(c.coer for c in certs[1:])
+        digest = certs[0].hashed_id8
     # positional, in field order (once per received frame; keywords cost more)
-    return SignedFrame(frame, tbs, payload, psid, gen, exp, loc, kind, digest, signer_cert, SignatureValue(r, s, form), extra)
+    return SignedFrame(
+        frame, tbs, payload, psid, gen, exp, loc, kind, digest, signer_cert, SignatureValue(frame[pos : pos + 32], frame[pos + 32 :]), extra, certs
+    )
 
 
 _TbsParts = tuple[int, bytes, int, "int | None", "int | None", "Location | None"]
 
 
-def _parse_tbs_fast(frame: bytes, pos: int) -> _TbsParts | None:
-    """The profile's own shape, by structure; None means "use the codec"."""
-    if frame[pos] != 0x40:  # payload: data only, no extensions
-        return None
+def _read_tbs(frame: bytes, pos: int) -> _TbsParts:
+    """ToBeSignedData of the profile, canonical COER only (IndexError when the
+    frame ends inside it)."""
+    # SignedDataPayload preamble: extension bit, data, extDataHash, 5 padding bits
+    pre = frame[pos]
+    if pre != 0x40:
+        if pre & 0x1F:
+            raise _noncanonical(f"SignedDataPayload: padding bits {pre & 0x1F:02x} set in the preamble")
+        if pre & 0x80:
+            raise _bad("SignedDataPayload carries an extension (omitted): outside the profile")
+        if pre == 0x00:
+            raise _noncanonical("SignedDataPayload carries neither data nor extDataHash (not a 1609.2 value)")
+        if pre == 0x20:
+            raise _bad("payload carries no data (extDataHash/omitted unsupported)", Reason.UNSUPPORTED_CONTENT_TYPE, "SEC-002")
+        raise _bad("SignedDataPayload carries both data and extDataHash (the profile sends data only)")
     if frame[pos + 1] != 3:
         raise _bad("inner protocolVersion is not 3", Reason.UNSUPPORTED_PROTOCOL_VERSION, "SEC-003")
     if frame[pos + 2] != 0x80:
@@ -329,13 +375,18 @@ def _parse_tbs_fast(frame: bytes, pos: int) -> _TbsParts | None:
         raise _bad("frame ends inside the payload")
     payload = frame[p : p + n]
     p += n
+    # HeaderInfo preamble: extension bit, six OPTIONAL bits, one padding bit
     pre = frame[p]
-    if pre & 0x8F:  # extensions, p2pcd / missingCrl / encryptionKey, or padding
-        return None
+    if pre & 0x81:
+        if pre & 0x01:
+            raise _noncanonical("headerInfo: padding bit set in the preamble")
+        raise _bad("headerInfo carries an extension component: outside the profile", rule="SEC-006")
     p += 1
     plen = frame[p]
-    if plen == 0 or plen > 4 or (plen > 1 and frame[p + 1] == 0):
-        raise _bad("bad psid encoding")
+    if plen == 0 or (plen > 1 and frame[p + 1] == 0):
+        raise _noncanonical(f"psid: non-minimal integer {frame[p : p + 1 + plen].hex()}")
+    if plen > 4:
+        raise _bad("psid longer than 4 octets")
     psid = int.from_bytes(frame[p + 1 : p + 1 + plen], "big")
     p += 1 + plen
     gen = exp = None
@@ -347,41 +398,54 @@ def _parse_tbs_fast(frame: bytes, pos: int) -> _TbsParts | None:
         exp = int.from_bytes(frame[p : p + 8], "big")
         p += 8
     if pre & 0x10:
+        if p + 10 > len(frame):
+            raise IndexError
         lat = int.from_bytes(frame[p : p + 4], "big", signed=True)
         lon = int.from_bytes(frame[p + 4 : p + 8], "big", signed=True)
         elev = int.from_bytes(frame[p + 8 : p + 10], "big")
-        if p + 10 > len(frame):
-            raise IndexError
         if not (_LAT_MIN <= lat <= _LAT_MAX and _LON_MIN <= lon <= _LON_MAX):
             raise _bad("generationLocation out of range")
         loc = Location(lat, lon, elev)
         p += 10
+    if pre & 0x0E:
+        p = _skip_header_rest(frame, p, pre)
     if p > len(frame):
         raise IndexError
     return p, payload, psid, gen, exp, loc
 
 
-def _parse_tbs_slow(frame: bytes, pos: int) -> _TbsParts:
-    try:
-        value, used = _oer.decode_prefix("ToBeSignedData", frame[pos:])
-    except CodecError as exc:
-        raise _bad(f"tbsData does not decode: {exc.reason}") from None
-    data = value["payload"].get("data")
-    if data is None:
-        raise _bad("payload carries no data (extDataHash/omitted unsupported)", Reason.UNSUPPORTED_CONTENT_TYPE, "SEC-002")
-    if data["content"][0] != "unsecuredData":
-        raise _bad("inner content is not unsecuredData", Reason.UNSUPPORTED_CONTENT_TYPE, "SEC-002")
-    header = value["headerInfo"]
-    loc_v = header.get("generationLocation")
-    loc = None if loc_v is None else Location(loc_v["latitude"], loc_v["longitude"], loc_v["elevation"])
-    return (
-        pos + used,
-        bytes(data["content"][1]),
-        header["psid"],
-        header.get("generationTime"),
-        header.get("expiryTime"),
-        loc,
-    )
+def _skip_header_rest(frame: bytes, p: int, pre: int) -> int:
+    """Read (canonically) and pass over the root HeaderInfo components the
+    profile's senders never send but a receiver tolerates [SEC-006]:
+    p2pcdLearningRequest, missingCrlIdentifier, encryptionKey."""
+    if pre & 0x08:  # p2pcdLearningRequest HashedId3
+        p += 3
+    if pre & 0x04:  # missingCrlIdentifier: extensible SEQUENCE, no optional
+        mpre = frame[p]
+        if mpre & 0x7F:
+            raise _noncanonical("missingCrlIdentifier: padding bits set in the preamble")
+        if mpre & 0x80:
+            raise _bad("missingCrlIdentifier carries an extension: outside the profile", rule="SEC-006")
+        p += 1 + 3 + 2
+    if pre & 0x02:  # encryptionKey
+        tag = frame[p]
+        p += 1
+        if tag == 0x80:  # public: PublicEncryptionKey
+            if frame[p] != 0:
+                raise _bad("encryptionKey: SymmAlgorithm outside the profile", rule="SEC-006")
+            if frame[p + 1] not in (0x80, 0x81):
+                raise _bad("encryptionKey: BasePublicEncryptionKey alternative outside the profile", rule="SEC-006")
+            try:
+                _, p = _coer.read_point(frame, p + 2, len(frame), "SEC-002")
+            except _coer.Fault as fault:
+                raise _bad(fault.detail, rule=fault.rule) from None
+        elif tag == 0x81:  # symmetric: aes128Ccm
+            if frame[p] != 0x80:
+                raise _bad("encryptionKey: SymmetricEncryptionKey alternative outside the profile", rule="SEC-006")
+            p += 1 + 16
+        else:
+            raise _bad(f"encryptionKey: EncryptionKey alternative {tag:02x}", rule="SEC-002")
+    return p
 
 
 # -- verifying ----------------------------------------------------------------

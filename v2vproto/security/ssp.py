@@ -9,6 +9,9 @@ The SSP is a 1609.2 ``BitmapSsp`` of two octets:
   hazardClear.
 
 Beacons need no SSP bit: holding the PSID permits beaconing.
+
+A certificate may carry an ``opaque`` SSP instead; its octets are kept as
+:class:`OpaqueSsp` and grant nothing, whatever they hold [PKI-010].
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ from collections.abc import Iterable
 
 __all__ = [
     "ALL_FUNCTIONS",
+    "OpaqueSsp",
     "BASIC_FUNCTIONS",
     "FUNCTIONS",
     "OPERATOR_FUNCTIONS",
@@ -66,10 +70,20 @@ def make_ssp(functions: Iterable[str]) -> bytes:
     return bytes((SSP_VERSION, bitmap))
 
 
+class OpaqueSsp(bytes):
+    """The octets of an ``opaque`` ServiceSpecificPermissions: not a
+    ``bitmapSsp``, so never read as one [PKI-010]."""
+
+    __slots__ = ()
+
+    def __repr__(self) -> str:
+        return f"OpaqueSsp({bytes(self)!r})"
+
+
 def _bitmap(ssp: bytes | None) -> int:
-    """The function bitmap of an SSP; 0 (nothing) for a missing SSP or one of
-    another length or version [PKI-012]."""
-    if not ssp or len(ssp) != 2 or ssp[0] != SSP_VERSION:
+    """The function bitmap of an SSP; 0 (nothing) for a missing SSP, an opaque
+    one [PKI-010], or one of another length or version [PKI-012]."""
+    if not ssp or len(ssp) != 2 or ssp[0] != SSP_VERSION or isinstance(ssp, OpaqueSsp):
         return 0
     return ssp[1]
 

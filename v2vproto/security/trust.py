@@ -94,7 +94,9 @@ class TrustStore:
             self._results.pop(old, None)
         return cert
 
-    def certificate_from_bytes(self, coer: bytes, *, digest: bytes | None = None) -> Certificate:
+    def certificate_from_bytes(
+        self, coer: bytes, *, digest: bytes | None = None, decoded: Certificate | None = None
+    ) -> Certificate:
         """The certificate with these octets: the cached one when known, else a
         fresh decode that is *not* cached.  Only :meth:`validate_chain` caches,
         once a chain validates, so a flood of junk certificates cannot evict
@@ -103,10 +105,15 @@ class TrustStore:
         ``digest`` is the octets' HashedId8 when the caller computed it already
         (:func:`~.envelope.parse_envelope` does, for a frame's signer): the
         certificate is then found without hashing it again.  A wrong digest
-        only costs a decode: the cached certificate must have these octets."""
+        only costs a decode: the cached certificate must have these octets.
+        ``decoded`` is the certificate the envelope parse read from these octets
+        (:attr:`~.envelope.SignedFrame.certificates`): it is used instead of a
+        second decode [SEC-030]."""
         cached = self.lookup(hashed_id8(coer) if digest is None else digest)
         if cached is not None and cached.coer == coer:
             return cached
+        if decoded is not None and decoded.coer == coer:
+            return decoded
         return Certificate.from_bytes(coer)
 
     def lookup(self, hashed_id8: bytes) -> Certificate | None:
@@ -233,9 +240,12 @@ class TrustStore:
             return Verdict(False, Reason.CERTIFICATE_NOT_FOUND, "SEC-023", "self-signed frames are not accepted", parsed)
         if parsed.signer_kind == "certificate":
             try:
-                extras = tuple(self.certificate_from_bytes(extra) for extra in parsed.extra_certificates)
+                extras = tuple(
+                    self.certificate_from_bytes(extra, decoded=read)
+                    for extra, read in zip(parsed.extra_certificates, parsed.certificates[1:])
+                )
                 cert: Certificate | None = self.certificate_from_bytes(
-                    parsed.signer_certificate or b"", digest=parsed.signer_digest
+                    parsed.signer_certificate or b"", digest=parsed.signer_digest, decoded=parsed.certificates[0]
                 )
             except SecurityError as exc:
                 return Verdict(False, exc.reason, exc.rule, exc.detail, parsed)

@@ -36,7 +36,7 @@ from typing import Any
 from ..codec import DecodeError, encode_pdu, decode_pdu
 from ..reasons import Outcome, Reason
 from ..security.certificates import Certificate, Credential
-from ..security.envelope import EnvelopeError, SignedFrame, parse_envelope, sign_data, verify_signature
+from ..security.envelope import CertificateMemo, EnvelopeError, SignedFrame, parse_envelope, sign_data, verify_signature
 from ..security.errors import SecurityError
 from ..security.signer import SignerInclusionPolicy
 from ..security.ssp import ssp_permits
@@ -124,6 +124,9 @@ class ReferenceStation:
         self._seq = SequenceTracker(us.sequence_memory, config.max_senders)
         self._neighbors = NeighborTable(us.neighbor_expiry, config.max_neighbors)
         self._tx = TransactionTable(us.transaction_retention, config.max_transactions)
+        #: this station's memo of certificates read from frames (bounded in
+        #: entries and octets; parse results only, never trust) [SEC-031]
+        self._cert_memo = CertificateMemo()
         self._last_purge: int | None = None
         self._purge_interval = us.replay_window // 4
         # config-derived values the receive path reads on every frame
@@ -285,7 +288,7 @@ class ReferenceStation:
         cfg = self.config
         # -- parse the envelope, once [RCV-001]
         try:
-            sf = parse_envelope(frame)
+            sf = parse_envelope(frame, self._cert_memo)
         except EnvelopeError as exc:
             raise _Reject(exc.reason, exc.rule, exc.detail) from None
         info.signer = sf.signer_digest
@@ -433,9 +436,14 @@ class ReferenceStation:
             try:
                 extras: tuple[Certificate, ...] = ()
                 if sf.extra_certificates:  # usually none: skip building the generator
-                    extras = tuple(store.certificate_from_bytes(extra) for extra in sf.extra_certificates)
-                # the envelope parse hashed the signer certificate already
-                cert = store.certificate_from_bytes(sf.signer_certificate or b"", digest=sf.signer_digest)
+                    extras = tuple(
+                        store.certificate_from_bytes(extra, decoded=read)
+                        for extra, read in zip(sf.extra_certificates, sf.certificates[1:])
+                    )
+                # the envelope parse read and hashed the signer certificate already
+                cert = store.certificate_from_bytes(
+                    sf.signer_certificate or b"", digest=sf.signer_digest, decoded=sf.certificates[0]
+                )
             except SecurityError as exc:
                 raise _Reject(exc.reason, "TRU-001", f"{exc.detail} [{exc.rule}]") from None
         else:

@@ -1,0 +1,401 @@
+"""A strict reader of canonical OER (X.696 CANONICAL-OER) for the 1609.2
+profile: certificates [PKI-001], [PKI-004], [PKI-005] and the envelope's
+building blocks [SEC-001].
+
+asn1tools' OER decoder is tolerant (set padding bits, non-minimal lengths,
+quantities and integers, DEFAULT values encoded all decode) and quadratic in
+its input, so it is not the judge of canonical form.  This reader is: one
+pass, each octet looked at once, and every encoding other than the one
+canonical OER allows is a :class:`Fault` naming the rule.  It reads exactly
+the value space of the profile (what spec/security.md allows), and returns
+values in asn1tools' representation (SEQUENCE -> dict with DEFAULTs filled
+in, CHOICE -> (name, value), NULL -> None), so a test can compare it with
+asn1tools' decode of the same octets.
+
+The rules it enforces, with X.696's clauses:
+
+* preamble: one bit per OPTIONAL/DEFAULT root component (after the extension
+  bit when the type is extensible), padded to a whole octet with zero bits
+  (X.696 16.2.2);
+* length determinant: short form below 128, else the long form in the fewest
+  octets (X.696 8.6);
+* quantity of a SEQUENCE OF: a length octet and the fewest octets (X.696
+  20.6);
+* unconstrained or semi-constrained INTEGER: length and the fewest octets
+  (X.696 10.3, 10.4);
+* a DEFAULT component holding its default is absent (X.696 16.2.3 / X.680);
+* a CHOICE tag is one octet for the tags used here (X.696 20.1).
+
+Counts are bounded before elements are read [PKI-005], so the cost of a read
+is linear in its input and bounded by a constant for a certificate.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+__all__ = [
+    "ELEMENT_BUDGET",
+    "MAX_INTEGER_OCTETS",
+    "Fault",
+    "read_certificate",
+    "read_length",
+    "read_point",
+    "read_quantity",
+]
+
+#: SEQUENCE OF elements one certificate may hold, all lists together [PKI-005].
+ELEMENT_BUDGET = 32
+#: Octets of an unconstrained integer (minChainLength, chainLengthRange) and
+#: of a PSID [PKI-005], [SEC-002].
+MAX_INTEGER_OCTETS = 4
+
+_NONCANONICAL = "PKI-004"
+_PROFILE = "PKI-001"
+_BUDGET = "PKI-005"
+
+
+class Fault(Exception):
+    """Octets that are not the canonical encoding of a value of the profile:
+    ``rule`` forbids what ``detail`` describes."""
+
+    def __init__(self, rule: str, detail: str) -> None:
+        self.rule = rule
+        self.detail = detail
+        super().__init__(f"{detail} [{rule}]")
+
+
+def read_length(b: bytes, p: int, end: int, rule: str) -> tuple[int, int]:
+    """A canonical length determinant at ``p``: (length, next position).
+    ``rule`` is the rule a non-canonical form breaks."""
+    if p >= end:
+        raise Fault(rule, "ends inside a length determinant")
+    first = b[p]
+    if first < 0x80:
+        return first, p + 1
+    n = first & 0x7F
+    if n == 0 or n > 3 or p + 1 + n > end:
+        raise Fault(rule, "bad length determinant")
+    value = int.from_bytes(b[p + 1 : p + 1 + n], "big")
+    if value < 0x80 or b[p + 1] == 0:
+        raise Fault(rule, f"non-canonical length determinant {b[p : p + 1 + n].hex()} (not the fewest octets)")
+    return value, p + 1 + n
+
+
+def read_quantity(b: bytes, p: int, end: int, rule: str) -> tuple[int, int]:
+    """The canonical quantity of a SEQUENCE OF: a length octet and the fewest
+    octets of the count (``01 01`` for one, never ``02 00 01``)."""
+    if p >= end:
+        raise Fault(rule, "ends inside a SEQUENCE OF quantity")
+    n = b[p]
+    if n == 0 or n > 3 or p + 1 + n > end:
+        raise Fault(rule, f"bad SEQUENCE OF quantity length {n}")
+    if n > 1 and b[p + 1] == 0:
+        raise Fault(rule, f"non-canonical SEQUENCE OF quantity {b[p : p + 1 + n].hex()} (not the fewest octets)")
+    return int.from_bytes(b[p + 1 : p + 1 + n], "big"), p + 1 + n
+
+
+def read_point(b: bytes, p: int, end: int, rule: str) -> tuple[tuple[str, Any], int]:
+    """An EccP256CurvePoint (any root alternative)."""
+    if p >= end:
+        raise Fault(rule, "ends inside an EccP256CurvePoint")
+    tag = b[p]
+    p += 1
+    if tag == 0x81:
+        return ("fill", None), p
+    if tag in (0x80, 0x82, 0x83):
+        if p + 32 > end:
+            raise Fault(rule, "ends inside an EccP256CurvePoint")
+        name = "x-only" if tag == 0x80 else ("compressed-y-0" if tag == 0x82 else "compressed-y-1")
+        return (name, b[p : p + 32]), p + 32
+    if tag == 0x84:
+        if p + 64 > end:
+            raise Fault(rule, "ends inside an EccP256CurvePoint")
+        return ("uncompressedP256", {"x": b[p : p + 32], "y": b[p + 32 : p + 64]}), p + 64
+    raise Fault(rule, f"EccP256CurvePoint tag {tag:02x} is not an alternative")
+
+
+class _Cursor:
+    """One certificate being read: position, end, and the element budget."""
+
+    __slots__ = ("b", "end", "p", "budget")
+
+    def __init__(self, b: bytes, p: int, end: int) -> None:
+        self.b = b
+        self.p = p
+        self.end = end
+        self.budget = ELEMENT_BUDGET
+
+    def take(self, n: int, what: str) -> bytes:
+        p = self.p
+        if p + n > self.end:
+            raise Fault(_PROFILE, f"the certificate ends inside {what}")
+        self.p = p + n
+        return self.b[p : p + n]
+
+    def octet(self, what: str) -> int:
+        p = self.p
+        if p >= self.end:
+            raise Fault(_PROFILE, f"the certificate ends inside {what}")
+        self.p = p + 1
+        return self.b[p]
+
+    def preamble(self, allowed: int, what: str) -> int:
+        """A one-octet preamble; bits outside ``allowed`` are padding (or an
+        extension bit the caller handles through ``allowed``)."""
+        pre = self.octet(f"the {what} preamble")
+        if pre & ~allowed & 0xFF:
+            raise Fault(_NONCANONICAL, f"{what}: padding bits {pre & ~allowed & 0xFF:02x} set in the preamble")
+        return pre
+
+    def length(self) -> int:
+        n, self.p = read_length(self.b, self.p, self.end, _NONCANONICAL)
+        return n
+
+    def octets(self, what: str, lo: int = 0, hi: int | None = None) -> bytes:
+        n = self.length()
+        if n < lo or (hi is not None and n > hi):
+            raise Fault(_PROFILE, f"{what}: size {n} outside {lo}..{hi if hi is not None else 'MAX'}")
+        return self.take(n, what)
+
+    def count(self, what: str) -> int:
+        n, self.p = read_quantity(self.b, self.p, self.end, _NONCANONICAL)
+        self.budget -= n
+        if self.budget < 0:
+            raise Fault(_BUDGET, f"{what}: more than {ELEMENT_BUDGET} SEQUENCE OF elements in one certificate")
+        return n
+
+    def unsigned(self, what: str) -> int:
+        """A semi-constrained INTEGER (0..MAX): length and the fewest octets."""
+        n = self.octet(f"the length of {what}")
+        if n == 0 or n > MAX_INTEGER_OCTETS:
+            raise Fault(_PROFILE if n else _NONCANONICAL, f"{what}: integer of {n} octets")
+        raw = self.take(n, what)
+        if n > 1 and raw[0] == 0:
+            raise Fault(_NONCANONICAL, f"{what}: non-minimal integer {raw.hex()}")
+        return int.from_bytes(raw, "big")
+
+    def signed(self, what: str) -> int:
+        """An unconstrained INTEGER: length and the fewest two's complement octets."""
+        n = self.octet(f"the length of {what}")
+        if n == 0 or n > MAX_INTEGER_OCTETS:
+            raise Fault(_PROFILE if n else _NONCANONICAL, f"{what}: integer of {n} octets")
+        raw = self.take(n, what)
+        if n > 1 and ((raw[0] == 0 and raw[1] < 0x80) or (raw[0] == 0xFF and raw[1] >= 0x80)):
+            raise Fault(_NONCANONICAL, f"{what}: non-minimal integer {raw.hex()}")
+        return int.from_bytes(raw, "big", signed=True)
+
+    def open_type_end(self, what: str) -> int:
+        """The end of an open type (an extension alternative's value)."""
+        n = self.length()
+        if self.p + n > self.end:
+            raise Fault(_PROFILE, f"the certificate ends inside {what}")
+        return self.p + n
+
+    def close(self, stop: int, what: str) -> None:
+        if self.p != stop:
+            raise Fault(_NONCANONICAL, f"{what}: the open type's length is not the length of its value")
+
+
+def read_certificate(b: bytes, p: int, end: int) -> tuple[dict[str, Any], int, int, int]:
+    """Read one explicit certificate of the profile starting at ``p`` (not
+    past ``end``): (value, toBeSigned start, toBeSigned end, certificate end).
+    Raises :class:`Fault`."""
+    c = _Cursor(b, p, end)
+    pre = c.preamble(0x80, "Certificate")
+    if not pre & 0x80:
+        raise Fault(_PROFILE, "an explicit certificate carries a signature")
+    if c.octet("version") != 3:
+        raise Fault(_PROFILE, "certificate version is not 3")
+    ctype = c.octet("type")
+    if ctype != 0:
+        raise Fault(_PROFILE, "only explicit certificates are supported" if ctype == 1 else f"certificate type {ctype}")
+    tag = c.octet("issuer")
+    issuer: tuple[str, Any]
+    if tag == 0x80:
+        issuer = ("sha256AndDigest", c.take(8, "the issuer digest"))
+    elif tag == 0x81:
+        alg = c.octet("the issuer's hash algorithm")
+        if alg != 0:
+            raise Fault(_PROFILE, "self-signed certificates must use sha256")
+        issuer = ("self", "sha256")
+    else:
+        raise Fault(_PROFILE, f"issuer alternative {tag:02x} is not supported")
+    tbs_start = c.p
+    tbs = _read_tbs_certificate(c)
+    tbs_end = c.p
+    # signature: ecdsaNistP256Signature with an x-only rSig [PKI-004]
+    if c.octet("signature") != 0x80:
+        raise Fault(_PROFILE, "an explicit certificate needs an ecdsaNistP256Signature")
+    rtag = c.octet("rSig")
+    if rtag != 0x80:
+        raise Fault(_NONCANONICAL, f"the certificate's rSig must be x-only (tag 80), not {rtag:02x}")
+    r = c.take(32, "rSig")
+    s = c.take(32, "sSig")
+    value = {
+        "version": 3,
+        "type": "explicit",
+        "issuer": issuer,
+        "toBeSigned": tbs,
+        "signature": ("ecdsaNistP256Signature", {"rSig": ("x-only", r), "sSig": s}),
+    }
+    return value, tbs_start, tbs_end, c.p
+
+
+def _read_tbs_certificate(c: _Cursor) -> dict[str, Any]:
+    # preamble: extension, region, assuranceLevel, appPermissions,
+    # certIssuePermissions, certRequestPermissions, canRequestRollover,
+    # encryptionKey (eight bits: no padding)
+    pre = c.octet("the toBeSigned preamble")
+    if pre & 0x80:
+        raise Fault(_PROFILE, "certificates of this profile carry no toBeSigned extension component")
+    if pre & 0x40:
+        raise Fault(_PROFILE, "certificates of this profile carry no region")
+    if not pre & 0x18:
+        raise Fault(_PROFILE, "neither appPermissions nor certIssuePermissions present")
+    tbs: dict[str, Any] = {"id": _read_certificate_id(c)}
+    tbs["cracaId"] = c.take(3, "cracaId")
+    tbs["crlSeries"] = int.from_bytes(c.take(2, "crlSeries"), "big")
+    start = int.from_bytes(c.take(4, "validityPeriod.start"), "big")
+    unit = c.octet("validityPeriod.duration")
+    if not 0x80 <= unit <= 0x86:
+        raise Fault(_PROFILE, f"Duration alternative {unit:02x}")
+    count = int.from_bytes(c.take(2, "validityPeriod.duration"), "big")
+    tbs["validityPeriod"] = {"start": start, "duration": (_DURATIONS[unit - 0x80], count)}
+    if pre & 0x20:
+        tbs["assuranceLevel"] = c.take(1, "assuranceLevel")
+    if pre & 0x10:
+        tbs["appPermissions"] = _read_psid_ssps(c)
+    if pre & 0x08:
+        tbs["certIssuePermissions"] = _read_group_permissions(c, "certIssuePermissions")
+    if pre & 0x04:
+        tbs["certRequestPermissions"] = _read_group_permissions(c, "certRequestPermissions")
+    if pre & 0x02:
+        tbs["canRequestRollover"] = None
+    if pre & 0x01:
+        tbs["encryptionKey"] = _read_public_encryption_key(c)
+    # verifyKeyIndicator: verificationKey ecdsaNistP256, a compressed point
+    if c.octet("verifyKeyIndicator") != 0x80 or c.octet("verificationKey") != 0x80:
+        raise Fault(_PROFILE, "verifyKeyIndicator must be an ecdsaNistP256 verificationKey")
+    point, c.p = read_point(c.b, c.p, c.end, _PROFILE)
+    if point[0] not in ("compressed-y-0", "compressed-y-1"):
+        raise Fault(_PROFILE, "the verification key must be a compressed point (canonical form)")
+    tbs["verifyKeyIndicator"] = ("verificationKey", ("ecdsaNistP256", point))
+    return tbs
+
+
+_DURATIONS = ("microseconds", "milliseconds", "seconds", "minutes", "hours", "sixtyHours", "years")
+
+
+def _read_certificate_id(c: _Cursor) -> tuple[str, Any]:
+    tag = c.octet("id")
+    if tag == 0x80:  # linkageData
+        pre = c.preamble(0x80, "LinkageData")
+        value: dict[str, Any] = {
+            "iCert": int.from_bytes(c.take(2, "iCert"), "big"),
+            "linkage-value": c.take(9, "linkage-value"),
+        }
+        if pre & 0x80:
+            value["group-linkage-value"] = {"jValue": c.take(4, "jValue"), "value": c.take(9, "value")}
+        return ("linkageData", value)
+    if tag == 0x81:
+        raw = c.octets("name", 0, 255)
+        try:
+            return ("name", raw.decode("utf-8"))
+        except UnicodeDecodeError:
+            raise Fault(_PROFILE, "name is not UTF-8") from None
+    if tag == 0x82:
+        raw = c.octets("binaryId", 1, 64)
+        if len(raw) != 4:
+            raise Fault("PKI-003", "binaryId must be the 4-octet station ID")
+        return ("binaryId", raw)
+    if tag == 0x83:
+        return ("none", None)
+    raise Fault(_PROFILE, f"CertificateId alternative {tag:02x} is not supported")
+
+
+def _read_psid_ssps(c: _Cursor) -> list[dict[str, Any]]:
+    out = []
+    for _ in range(c.count("appPermissions")):
+        pre = c.preamble(0x80, "PsidSsp")
+        entry: dict[str, Any] = {"psid": c.unsigned("psid")}
+        if pre & 0x80:
+            tag = c.octet("ssp")
+            if tag == 0x80:
+                entry["ssp"] = ("opaque", c.octets("opaque SSP"))
+            elif tag == 0x81:  # bitmapSsp, an extension alternative: an open type
+                stop = c.open_type_end("bitmapSsp")
+                entry["ssp"] = ("bitmapSsp", c.octets("bitmapSsp", 0, 31))
+                c.close(stop, "bitmapSsp")
+            else:
+                raise Fault(_PROFILE, f"ServiceSpecificPermissions alternative {tag:02x} is not supported")
+        out.append(entry)
+    return out
+
+
+def _read_group_permissions(c: _Cursor, what: str) -> list[dict[str, Any]]:
+    out = []
+    for _ in range(c.count(what)):
+        pre = c.preamble(0xE0, "PsidGroupPermissions")
+        tag = c.octet("subjectPermissions")
+        subject: tuple[str, Any]
+        if tag == 0x80:
+            subject = ("explicit", _read_psid_ssp_ranges(c))
+        elif tag == 0x81:
+            subject = ("all", None)
+        else:
+            raise Fault(_PROFILE, f"SubjectPermissions alternative {tag:02x} is not supported")
+        group: dict[str, Any] = {"subjectPermissions": subject, "minChainLength": 1, "chainLengthRange": 0, "eeType": (b"\x80", 8)}
+        # DEFAULT components holding their default are absent in canonical OER
+        if pre & 0x80:
+            group["minChainLength"] = c.signed("minChainLength")
+            if group["minChainLength"] == 1:
+                raise Fault(_NONCANONICAL, "minChainLength present with its DEFAULT value 1")
+        if pre & 0x40:
+            group["chainLengthRange"] = c.signed("chainLengthRange")
+            if group["chainLengthRange"] == 0:
+                raise Fault(_NONCANONICAL, "chainLengthRange present with its DEFAULT value 0")
+        if pre & 0x20:
+            ee = c.take(1, "eeType")
+            if ee == b"\x80":
+                raise Fault(_NONCANONICAL, "eeType present with its DEFAULT value {app}")
+            if ee[0] & 0x3F:
+                raise Fault(_PROFILE, "eeType bits beyond app and enrol are set")
+            group["eeType"] = (ee, 8)
+        out.append(group)
+    return out
+
+
+def _read_psid_ssp_ranges(c: _Cursor) -> list[dict[str, Any]]:
+    out = []
+    for _ in range(c.count("SequenceOfPsidSspRange")):
+        pre = c.preamble(0x80, "PsidSspRange")
+        entry: dict[str, Any] = {"psid": c.unsigned("psid")}
+        if pre & 0x80:
+            tag = c.octet("sspRange")
+            if tag == 0x80:
+                entry["sspRange"] = ("opaque", [c.octets("opaque SspRange") for _ in range(c.count("opaque SspRange"))])
+            elif tag == 0x81:
+                entry["sspRange"] = ("all", None)
+            elif tag == 0x82:  # bitmapSspRange, an extension alternative
+                stop = c.open_type_end("bitmapSspRange")
+                value = c.octets("sspValue", 1, 32)
+                mask = c.octets("sspBitmask", 1, 32)
+                c.close(stop, "bitmapSspRange")
+                entry["sspRange"] = ("bitmapSspRange", {"sspValue": value, "sspBitmask": mask})
+            else:
+                raise Fault(_PROFILE, f"SspRange alternative {tag:02x} is not supported")
+        out.append(entry)
+    return out
+
+
+def _read_public_encryption_key(c: _Cursor) -> dict[str, Any]:
+    alg = c.octet("supportedSymmAlg")
+    if alg != 0:
+        raise Fault(_PROFILE, f"SymmAlgorithm {alg} is not supported")
+    tag = c.octet("publicKey")
+    if tag not in (0x80, 0x81):
+        raise Fault(_PROFILE, f"BasePublicEncryptionKey alternative {tag:02x} is not supported")
+    point, c.p = read_point(c.b, c.p, c.end, _PROFILE)
+    name = "eciesNistP256" if tag == 0x80 else "eciesBrainpoolP256r1"
+    return {"supportedSymmAlg": "aes128Ccm", "publicKey": (name, point)}
