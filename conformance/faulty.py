@@ -16,11 +16,13 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from v2vproto.codec import CodecError
 from v2vproto.reasons import Reason
-from v2vproto.security import Credential, TrustStore, sign_data
+from v2vproto.security import Certificate, Credential, TrustStore, sign_data
 from v2vproto.security import _oer
 from v2vproto.security.crypto import hashed_id8
-from v2vproto.security.envelope import verify_signature
+from v2vproto.security.envelope import EnvelopeError, Location, SignatureValue, SignedFrame, verify_signature
+from v2vproto.security.errors import SecurityError
 from v2vproto.security.ssp import ALL_FUNCTIONS, make_ssp
 from v2vproto.station import ReferenceStation, Role
 from v2vproto.station.replay import ReplayCache
@@ -240,6 +242,71 @@ class _TimelessChainIut(ReferenceIut):
         return _TimelessChainStore()
 
 
+def _lenient_certificate(coer: bytes, value: dict[str, Any]) -> Any:
+    """A certificate from asn1tools' (tolerant) decode of ``coer``."""
+    start = 3 + (9 if value["issuer"][0] == "sha256AndDigest" else 2)
+    _, tbs_len = _oer.decode_prefix("ToBeSignedCertificate", coer[start:])
+    sig = dict(value["signature"][1])
+    form, r = sig["rSig"]
+    sig["rSig"] = ("x-only", r["x"] if form == "uncompressedP256" else r)  # r is the x value
+    value = {**value, "signature": (value["signature"][0], sig)}
+    return Certificate.build(coer, value, coer[start : start + tbs_len])
+
+
+def _lenient_parse(frame: bytes) -> SignedFrame:
+    """FAULT: asn1tools' tolerant OER decoder judges the frame and its
+    certificates, so non-canonical encodings pass [SEC-001], [PKI-004] (what
+    the reference did off its fast path before issue 14)."""
+    try:
+        value, used = _oer.decode_prefix("Ieee1609Dot2Data", frame)
+        if used != len(frame) or value["protocolVersion"] != 3 or value["content"][0] != "signedData":
+            raise EnvelopeError(Reason.INVALID_INPUT, "not a signed frame of the profile", "SEC-002")
+        sd = value["content"][1]
+        if sd["hashId"] != "sha256" or sd["signature"][0] != "ecdsaNistP256Signature":
+            raise EnvelopeError(Reason.UNSUPPORTED_CONTENT_TYPE, "not sha256 / ecdsaNistP256Signature", "SEC-004")
+        _, tbs_len = _oer.decode_prefix("ToBeSignedData", frame[3:])
+        data = sd["tbsData"]["payload"].get("data")
+        if data is None or data["content"][0] != "unsecuredData":
+            raise EnvelopeError(Reason.UNSUPPORTED_CONTENT_TYPE, "payload carries no data", "SEC-002")
+        header = sd["tbsData"]["headerInfo"]
+        kind, signer = sd["signer"]
+        certs: list[Any] = []
+        if kind == "certificate":
+            quantity_at = 3 + tbs_len + 1  # after the signer tag: <length octet> <count>
+            pos = quantity_at + 1 + frame[quantity_at]
+            for cert_value in signer:
+                _, n = _oer.decode_prefix("Certificate", frame[pos:])
+                certs.append(_lenient_certificate(frame[pos : pos + n], cert_value))
+                pos += n
+    except SecurityError:
+        raise
+    except (CodecError, KeyError, IndexError) as exc:
+        raise EnvelopeError(Reason.INVALID_INPUT, f"does not decode: {exc}", "SEC-002") from None
+    rsig, s = sd["signature"][1]["rSig"], sd["signature"][1]["sSig"]
+    r = rsig[1]["x"] if rsig[0] == "uncompressedP256" else rsig[1]
+    loc = header.get("generationLocation")
+    return SignedFrame(
+        frame,
+        frame[3 : 3 + tbs_len],
+        bytes(data["content"][1]),
+        header["psid"],
+        header.get("generationTime"),
+        header.get("expiryTime"),
+        None if loc is None else Location(loc["latitude"], loc["longitude"], loc["elevation"]),
+        kind,
+        certs[0].hashed_id8 if certs else (bytes(signer) if kind == "digest" else None),
+        certs[0].coer if certs else None,
+        SignatureValue(bytes(r), bytes(s), rsig[0]),
+        tuple(c.coer for c in certs[1:]),
+        tuple(certs),
+    )
+
+
+class LenientCoerStation(ReferenceStation):
+    def _parse_envelope(self, frame: bytes) -> Any:
+        return _lenient_parse(frame)
+
+
 # -- transmit side ------------------------------------------------------------------
 
 
@@ -255,6 +322,18 @@ class AlwaysDigestStation(ReferenceStation):
     def _sign(self, payload: bytes, now: int, cred: Credential) -> bytes:
         # FAULT: never includes the full certificate [TX-005], [SEC-022]
         return sign_data(payload, credential=cred, generation_time=now, psid=self.config.psid, signer="digest")
+
+
+#: the canonical-form cases a lenient decoder ACCEPTs (SEC-001-f, neither data
+#: nor extDataHash, it still rejects, for another reason: NON-STRICT)
+LENIENT_FAILURES = (
+    *(f"SEC-001-{x}" for x in "abcde"),
+    "SEC-002-f",
+    "SEC-006-a",
+    "SEC-012-a",
+    "SEC-012-b",
+    *(f"PKI-004-{x}" for x in "abcdef"),
+)
 
 
 def _faults() -> dict[str, Fault]:
@@ -329,6 +408,13 @@ def _faults() -> dict[str, Fault]:
             _station_iut(PsidIgnoredStation, "psid-ignored"),
             # SEC-030-c: the forged frame is still rejected, by the signature (NON-STRICT)
             ("TRU-004-a", "SEC-032-a"),
+        ),
+        Fault(
+            "lenient-coer",
+            "judges frames and certificates with asn1tools' tolerant OER decoder: non-canonical encodings pass",
+            ("SEC-001", "PKI-004"),
+            _station_iut(LenientCoerStation, "lenient-coer"),
+            LENIENT_FAILURES,
         ),
         Fault(
             "sequence-wrap-bug",

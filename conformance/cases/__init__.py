@@ -17,6 +17,7 @@ from typing import Any
 from ..model import Case, Step
 from .env import IUT_ID, PEER2, _pem, environment
 from .families import FAMILIES
+from . import canonical  # noqa: F401,E402  (registers the "canonical" family)
 from .txchecks import check_trigger
 
 __all__ = ["FAMILIES", "catalog", "configure_for", "configure_for_receiver", "coverage", "oracle_answers", "tx_checker"]

@@ -288,7 +288,7 @@ class ReferenceStation:
         cfg = self.config
         # -- parse the envelope, once [RCV-001]
         try:
-            sf = parse_envelope(frame, self._cert_memo)
+            sf = self._parse_envelope(frame)
         except EnvelopeError as exc:
             raise _Reject(exc.reason, exc.rule, exc.detail) from None
         info.signer = sf.signer_digest
@@ -425,6 +425,10 @@ class ReferenceStation:
                 factor=factor,
             )
         return self._verdict(Outcome.ACCEPT, Reason.OK, "RCV-001", info, events, authority="full", factor=1.0)
+
+    def _parse_envelope(self, frame: bytes) -> SignedFrame:
+        """The strict envelope parse with this station's certificate memo [RCV-001], [SEC-001]."""
+        return parse_envelope(frame, self._cert_memo)
 
     def _authenticate(self, sf: SignedFrame) -> Certificate:
         """Signer resolution, chain, validity, PSID permission, signature [TRU-001]..[TRU-005]."""
