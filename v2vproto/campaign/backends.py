@@ -171,7 +171,9 @@ class DaskBackend:
         self._futures = futures
         by_key = {f.key: c for f, c in zip(futures, cells)}
         try:
-            for fut in as_completed(futures):
+            # the client is not the default one (set_as_default=False): name
+            # its loop, or as_completed() looks for a default client and fails
+            for fut in as_completed(futures, loop=self.client.loop):
                 cell = by_key[fut.key]
                 row = fut.result()
                 fut.release()
