@@ -25,7 +25,7 @@ import threading
 import time
 from typing import Any
 
-from .protocol import PROTOCOL_VERSION, ProtocolError, decode_line, encode_line, major, validate_request, validate_response
+from .protocol import MAX_LINE, PROTOCOL_VERSION, ProtocolError, decode_line, encode_line, major, validate_request, validate_response
 
 __all__ = ["DEFAULT_REQUEST_TIMEOUT", "Iut", "IutCrashed", "IutFailure", "IutTimeout", "LocalIut", "ProcessIut", "TcpIut", "parse_hostport"]
 
@@ -34,6 +34,10 @@ DEFAULT_REQUEST_TIMEOUT = 5.0
 #: can take longer than answering a request
 DEFAULT_START_TIMEOUT = 20.0
 _EOF = object()
+_TooLong = object()
+#: the tail of an adapter's standard error kept as evidence [IUT-040]
+_STDERR_LINES = 40
+_STDERR_WIDTH = 2000
 
 
 class IutFailure(Exception):
@@ -44,6 +48,8 @@ class IutFailure(Exception):
     def __init__(self, message: str, rule: str = "IUT-006") -> None:
         super().__init__(message)
         self.rule = rule
+        #: the tail of the adapter's standard error when it failed to start
+        self.stderr = ""
 
 
 class IutTimeout(IutFailure):
@@ -89,14 +95,19 @@ class Iut:
         return frozenset(self.hello["capabilities"]) if self.hello else frozenset()
 
     def start(self) -> dict[str, Any]:
-        """Open the transport and say hello [IUT-010]; returns the hello answer."""
-        self._open()
-        self._next_id = 1
-        answer = self.request("hello", timeout=self.start_timeout, version=PROTOCOL_VERSION)
-        if not answer["ok"]:
-            raise IutFailure(f"hello refused: {answer['error'].get('message', '')}", "IUT-010")
-        if major(answer["version"]) != major(PROTOCOL_VERSION):
-            raise IutFailure(f"adapter speaks protocol {answer['version']}, the runner {PROTOCOL_VERSION}", "IUT-010")
+        """Open the transport and say hello [IUT-010]; returns the hello answer.
+        A failure carries the tail of the adapter's standard error."""
+        try:
+            self._open()
+            self._next_id = 1
+            answer = self.request("hello", timeout=self.start_timeout, version=PROTOCOL_VERSION)
+            if not answer["ok"]:
+                raise IutFailure(f"hello refused: {answer['error'].get('message', '')}", "IUT-010")
+            if major(answer["version"]) != major(PROTOCOL_VERSION):
+                raise IutFailure(f"adapter speaks protocol {answer['version']}, the runner {PROTOCOL_VERSION}", "IUT-010")
+        except IutFailure as exc:
+            exc.stderr = self.stderr_tail()
+            raise
         self.hello = answer
         return answer
 
@@ -162,11 +173,12 @@ class ProcessIut(Iut):
         self.env = env
         self._proc: subprocess.Popen[bytes] | None = None
         self._lines: queue.Queue[Any] = queue.Queue()
-        self._stderr: collections.deque[str] = collections.deque(maxlen=40)
+        self._stderr: collections.deque[str] = collections.deque(maxlen=_STDERR_LINES)
+        self._readers: list[threading.Thread] = []
 
     def _open(self) -> None:
         self._lines = queue.Queue()
-        self._stderr = collections.deque(maxlen=40)
+        self._stderr = collections.deque(maxlen=_STDERR_LINES)
         try:
             self._proc = subprocess.Popen(
                 self.argv,
@@ -184,18 +196,49 @@ class ProcessIut(Iut):
         proc, lines, tail = self._proc, self._lines, self._stderr
 
         def read_out() -> None:
-            assert proc.stdout is not None
-            for line in iter(proc.stdout.readline, b""):
-                lines.put(line)
+            # A line is read with a bound: past MAX_LINE octets without a line
+            # feed the adapter broke the protocol [IUT-040]; the reader stops
+            # (the runner kills the adapter), never buffering more.
+            stream = proc.stdout
+            assert stream is not None
+            try:
+                while True:
+                    line = stream.readline(MAX_LINE + 1)
+                    if not line:
+                        break
+                    if len(line) > MAX_LINE:
+                        lines.put(_TooLong)
+                        return
+                    lines.put(line)
+            except (OSError, ValueError):  # the stream was closed under us
+                pass
             lines.put(_EOF)
 
         def read_err() -> None:
-            assert proc.stderr is not None
-            for line in iter(proc.stderr.readline, b""):
-                tail.append(line.decode("utf-8", "replace").rstrip("\n"))
+            # Logs are evidence, kept as a bounded tail: at most _STDERR_LINES
+            # lines of at most _STDERR_WIDTH characters each [IUT-040].
+            stream = proc.stderr
+            assert stream is not None
+            cut = False
+            try:
+                while True:
+                    chunk = stream.readline(_STDERR_WIDTH)
+                    if not chunk:
+                        break
+                    if cut:  # the rest of a line already shown cut
+                        cut = not chunk.endswith(b"\n")
+                        continue
+                    text = chunk.decode("utf-8", "replace").rstrip("\n")
+                    if not chunk.endswith(b"\n"):
+                        text += " [line cut]"
+                        cut = True
+                    tail.append(text)
+            except (OSError, ValueError):
+                pass
 
-        threading.Thread(target=read_out, daemon=True).start()
-        threading.Thread(target=read_err, daemon=True).start()
+        self._readers = [threading.Thread(target=read_out, daemon=True), threading.Thread(target=read_err, daemon=True)]
+        for t in self._readers:
+            t.start()
 
     def _send(self, data: bytes) -> None:
         proc = self._proc
@@ -224,10 +267,16 @@ class ProcessIut(Iut):
             raise IutTimeout(f"no response within {timeout:.3g} s") from None
         if item is _EOF:
             raise IutCrashed(self._exit_text("IUT closed its output"))
+        if item is _TooLong:
+            raise IutFailure(f"response line longer than {MAX_LINE} octets", "IUT-040")
         return item  # type: ignore[no-any-return]
 
     def stderr_tail(self) -> str:
-        time.sleep(0.01)  # let the stderr reader catch up with a dying process
+        proc = self._proc
+        if proc is not None and proc.poll() is not None and len(self._readers) == 2:
+            self._readers[1].join(timeout=1.0)  # an exited adapter: read its last words
+        else:
+            time.sleep(0.01)  # let the stderr reader catch up with a dying process
         return "\n".join(self._stderr)
 
     def close(self) -> None:
@@ -244,6 +293,12 @@ class ProcessIut(Iut):
         except subprocess.TimeoutExpired:
             pass
         _kill_group(proc)
+        # The readers end at end of file once the process group is gone;
+        # closing a stream while its reader is inside readline() races in
+        # CPython's buffered I/O (a thread traceback), so wait for them first.
+        for t in self._readers:
+            t.join(timeout=2.0)
+        self._readers = []
         for stream in (proc.stdout, proc.stderr):
             try:
                 if stream:

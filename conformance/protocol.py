@@ -12,12 +12,15 @@ from __future__ import annotations
 import base64
 import binascii
 import json
+import re
 from dataclasses import dataclass
 from typing import Any
 
 __all__ = [
     "CAPABILITIES",
     "ERROR_CODES",
+    "MAX_DEPTH",
+    "MAX_LINE",
     "OPERATIONS",
     "PROTOCOL_VERSION",
     "ProtocolError",
@@ -34,6 +37,12 @@ __all__ = [
 
 #: The protocol version this runner and the reference IUT speak.
 PROTOCOL_VERSION = "1.0"
+
+#: The longest line either side may send, in octets with its line feed [IUT-040].
+MAX_LINE = 4 << 20
+#: The deepest nesting of arrays and objects in a message (the message
+#: object itself is level 1) [IUT-040].
+MAX_DEPTH = 64
 
 #: The PICS items an implementation may declare in ``hello`` [IUT-010].
 CAPABILITIES = (
@@ -200,6 +209,30 @@ def validate_request(msg: Any) -> Operation:
     return operation
 
 
+#: The fields of a table entry the runner compares, and their kinds
+#: (IUT-015, IUT-016); other fields an entry carries are not looked at.
+_ENTRY_FIELDS: dict[str, tuple[tuple[str, str], ...]] = {
+    "neighbors": (("stationId", "int"), ("sequence", "int"), ("authority", "str")),
+    "transactions": (("initiator", "int"), ("transactionId", "int"), ("state", "str")),
+}
+_ENTRY_FIELDS["neighbor"] = _ENTRY_FIELDS["neighbors"]
+_ENTRY_FIELDS["transaction"] = _ENTRY_FIELDS["transactions"]
+
+
+def _check_entry(where: str, entry: Any, fields: tuple[tuple[str, str], ...], rule: str) -> None:
+    """An entry the runner compares must be an object whose compared fields
+    are scalars of their kind: a list or object there is a protocol error,
+    never a crash of the comparison [IUT-041]."""
+    if not isinstance(entry, dict):
+        raise ProtocolError(f"{where}: expected an object, got {json.dumps(entry)[:60]}", rule)
+    for name, kind in fields:
+        value = entry.get(name)
+        if kind == "int" and not (isinstance(value, int) and not isinstance(value, bool)):
+            raise ProtocolError(f"{where}.{name}: expected an integer, got {json.dumps(value)[:60]}", "IUT-041")
+        if kind == "str" and not isinstance(value, str):
+            raise ProtocolError(f"{where}.{name}: expected a string, got {json.dumps(value)[:60]}", "IUT-041")
+
+
 def validate_response(msg: Any, request: dict[str, Any]) -> dict[str, Any]:
     """Check that ``msg`` is a valid response to ``request`` (already valid);
     returns it or raises :class:`ProtocolError`."""
@@ -229,6 +262,17 @@ def validate_response(msg: Any, request: dict[str, Any]) -> dict[str, Any]:
         what = request["what"]
         if not isinstance(msg.get(what), list):
             raise ProtocolError(f"query response: missing list {what!r}", "IUT-016")
+        for i, entry in enumerate(msg[what]):
+            _check_entry(f"query response.{what}[{i}]", entry, _ENTRY_FIELDS[what], "IUT-016")
+    if op == "tick":
+        for i, entry in enumerate(msg["expired"]):
+            where = f"tick response.expired[{i}]"
+            if not isinstance(entry, dict):
+                raise ProtocolError(f"{where}: expected an object, got {json.dumps(entry)[:60]}", "IUT-015")
+            kind = entry.get("kind")
+            if kind not in _ENTRY_FIELDS:
+                raise ProtocolError(f"{where}.kind: expected one of {', '.join(_ENTRY_FIELDS)}, got {json.dumps(kind)[:60]}", "IUT-015")
+            _check_entry(where, entry, _ENTRY_FIELDS[kind][:-1] if kind == "transaction" else _ENTRY_FIELDS[kind][:1], "IUT-015")
     if op == "trigger":
         for i, frame in enumerate(msg["frames"]):
             b64decode(frame, f"trigger response.frames[{i}]")
@@ -245,7 +289,12 @@ def encode_line(msg: dict[str, Any]) -> bytes:
 
 
 def decode_line(line: bytes | str) -> Any:
-    """The JSON value of one line; raises :class:`ProtocolError`."""
+    """The JSON value of one line; raises :class:`ProtocolError` for anything
+    else: not UTF-8 (a lone surrogate escape included), not JSON, longer than
+    :data:`MAX_LINE` or nested deeper than :data:`MAX_DEPTH` [IUT-001],
+    [IUT-040].  Nothing but :class:`ProtocolError` comes out of it."""
+    if len(line) > MAX_LINE:
+        raise ProtocolError(f"line longer than {MAX_LINE} octets", "IUT-040")
     if isinstance(line, bytes):
         try:
             line = line.decode("utf-8")
@@ -254,10 +303,55 @@ def decode_line(line: bytes | str) -> Any:
     text = line.rstrip("\r\n")
     if not text.strip():
         raise ProtocolError("empty line", "IUT-001")
+    _check_depth(text)
     try:
-        return json.loads(text)
+        value = json.loads(text)
+    except RecursionError:  # pragma: no cover - _check_depth stops it first
+        raise ProtocolError(f"nested deeper than {MAX_DEPTH} levels", "IUT-040") from None
     except ValueError as exc:
         raise ProtocolError(f"line is not JSON ({exc.args[0][:80]}): {text[:80]!r}", "IUT-001") from None
+    _check_strings(value)
+    return value
+
+
+def _check_depth(text: str) -> None:
+    """Refuse nesting past :data:`MAX_DEPTH` before parsing (the parser
+    recurses once per level).  Brackets inside strings are skipped; the scan
+    is one pass of ``str.find``/regex work over the line."""
+    if text.count("[") + text.count("{") <= MAX_DEPTH:
+        return
+    depth = 0
+    for m in _STRUCTURE.finditer(text):
+        tok = m.group()
+        if tok in "[{":
+            depth += 1
+            if depth > MAX_DEPTH:
+                raise ProtocolError(f"nested deeper than {MAX_DEPTH} levels", "IUT-040")
+        elif tok in "]}":
+            depth -= 1
+
+
+#: a JSON string (skipped whole) or one bracket
+_STRUCTURE = re.compile(r'"(?:[^"\\]|\\.)*"|[\[\]{}]')
+
+
+def _check_strings(value: Any) -> None:
+    """Every string (keys too) must be encodable as UTF-8: a lone surrogate
+    escape (``"\\ud800"``) is not a character [IUT-001]."""
+    stack = [value]
+    while stack:
+        v = stack.pop()
+        if isinstance(v, str):
+            if not v.isascii():
+                try:
+                    v.encode("utf-8")
+                except UnicodeEncodeError:
+                    raise ProtocolError("line is not UTF-8 (a lone surrogate escape)", "IUT-001") from None
+        elif isinstance(v, dict):
+            stack.extend(v.keys())
+            stack.extend(v.values())
+        elif isinstance(v, list):
+            stack.extend(v)
 
 
 def ok_response(request_id: int, **fields: Any) -> dict[str, Any]:

@@ -11,6 +11,7 @@ next case [IUT-006].
 from __future__ import annotations
 
 import fnmatch
+import threading
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
@@ -122,6 +123,8 @@ class RunResult:
     started: float = field(default_factory=time.time)
     duration: float = 0.0
     restarts: int = 0
+    #: stopped before every case ran (``run_cases(stop=...)``)
+    interrupted: bool = False
 
     def counts(self) -> dict[str, int]:
         out = {v.value: 0 for v in Verdict}
@@ -138,6 +141,7 @@ class RunResult:
         self.results.extend(other.results)
         self.duration = max(self.duration, other.duration)
         self.restarts += other.restarts
+        self.interrupted = self.interrupted or other.interrupted
         return self
 
 
@@ -150,9 +154,16 @@ def run_cases(
     case_timeout: float = DEFAULT_CASE_TIMEOUT,
     strict: bool = False,
     on_result: Callable[[Result], None] | None = None,
+    require_start: bool = False,
+    stop: threading.Event | None = None,
 ) -> RunResult:
     """Run ``cases`` in order on ``iut``; ``configure(case)`` gives the fields of
-    the case's ``configure`` request."""
+    the case's ``configure`` request.
+
+    With ``require_start`` an IUT that cannot start at all raises its
+    :class:`IutFailure` (carrying its standard error) instead of giving every
+    case ERROR [IUT-042].  When ``stop`` is set the run ends after the case
+    in progress (``interrupted`` is then true)."""
     t0 = time.monotonic()
     started = False
     start_error = ""
@@ -160,6 +171,9 @@ def run_cases(
         iut.start()
         started = True
     except IutFailure as exc:
+        if require_start:
+            iut.close()
+            raise
         start_error = str(exc)
     hello = iut.hello or {}
     run = RunResult(
@@ -171,6 +185,9 @@ def run_cases(
     failed_starts = 0 if started else 1
     try:
         for case in cases:
+            if stop is not None and stop.is_set():
+                run.interrupted = True
+                break
             # an IUT that cannot be started twice running is not retried for every case
             if not started and failed_starts < 2:
                 try:
@@ -253,7 +270,10 @@ def _run_one(
             elif step.op in ("reset", "configure"):
                 continue
             else:
-                cmp = compare(step, answer, tx_state, tx_checker)
+                try:
+                    cmp = compare(step, answer, tx_state, tx_checker)
+                except Exception as exc:  # an answer valid in form that the comparison cannot read
+                    raise IutFailure(f"answer to {step.op} cannot be compared: {type(exc).__name__}: {str(exc)[:200]}", "IUT-041") from None
             if cmp.outcome == "match":
                 continue
             ex.detail = cmp.detail

@@ -40,7 +40,10 @@ PROFILES = {
         max_examples=20,
         derandomize=True,
         database=None,
-        deadline=2000,  # ms; a sane upper bound for one codec call on a slow CI box
+        # no per-example wall-clock deadline: on a loaded two-core machine a
+        # millisecond example can take seconds, and that is not a bug; a
+        # hang still fails, through hard_timeout's bound (issue 16)
+        deadline=None,
         print_blob=True,
         suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
     ),
@@ -58,8 +61,10 @@ PROFILES = {
     ),
 }
 
-#: Seconds one example may take before :func:`hard_timeout` fails it.
-HANG_SECONDS = 10
+#: Seconds one example may take before :func:`hard_timeout` fails it:
+#: generous (examples take milliseconds) so that a loaded machine does not
+#: fail it, and still a failure for a real hang.
+HANG_SECONDS = 60
 
 
 def current_profile() -> str:

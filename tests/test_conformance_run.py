@@ -130,14 +130,14 @@ MISBEHAVING = textwrap.dedent(
     iut = ReferenceIut()
     for line in sys.stdin:
         req = json.loads(line)
-        if mode == "slow" and req["op"] == "rx":
-            time.sleep(0.3)
+        if mode == "slow" and req["op"] == "rx" and req["frame"] != FRAME:
+            time.sleep(1.5)
         if req["op"] == "rx" and req["frame"] == FRAME:
             if mode == "crash":
                 sys.stderr.write("boom: simulated crash\\n"); sys.stderr.flush()
                 sys.exit(3)
             if mode == "hang":
-                time.sleep(60)
+                time.sleep(3600)
             if mode == "garbage":
                 sys.stdout.write("this is not json\\n"); sys.stdout.flush(); continue
         sys.stdout.write(json.dumps(iut.handle(req)) + "\\n"); sys.stdout.flush()
@@ -153,14 +153,17 @@ def test_a_crashing_hanging_or_garbling_iut_gets_error_and_is_restarted(tmp_path
     frame = victim.steps[0].fields["frame"]
     script = tmp_path / "bad_iut.py"
     script.write_text(f"FRAME = {frame!r}\n" + MISBEHAVING)
-    iut = ProcessIut([sys.executable, str(script), mode], request_timeout=1.0, cwd=str(ROOT), env=env())
-    t0 = time.monotonic()
-    run = run_cases(cases, iut, configure=configure_for, tx_checker=tx_checker, case_timeout=5.0)
+    # Bounds that hold on a loaded machine and still fail on the bug: every
+    # request of the cases that behave has the default 5 s and every case 60 s
+    # (they need milliseconds), and the hang is an hour, so only the request
+    # timeout can end it: its message names the 5 s.
+    iut = ProcessIut([sys.executable, str(script), mode], request_timeout=5.0, cwd=str(ROOT), env=env())
+    run = run_cases(cases, iut, configure=configure_for, tx_checker=tx_checker, case_timeout=60.0)
     verdicts = {r.case_id: r.verdict for r in run.results}
-    assert verdicts == {"SEC-030-a": Verdict.PASS, "SEC-030-b": Verdict.ERROR, "RPL-001-a": Verdict.PASS}
-    assert run.restarts == 1 and time.monotonic() - t0 < 20
+    assert verdicts == {"SEC-030-a": Verdict.PASS, "SEC-030-b": Verdict.ERROR, "RPL-001-a": Verdict.PASS}, [r.message for r in run.results]
+    assert run.restarts == 1
     err = next(r for r in run.results if r.verdict is Verdict.ERROR)
-    assert {"crash": "crash", "hang": "timeout", "garbage": "protocol"}[mode] in err.message
+    assert {"crash": "crash", "hang": "timeout: no response within 5 s", "garbage": "protocol"}[mode] in err.message
     if mode == "crash":
         assert "boom: simulated crash" in err.stderr and "exit status 3" in err.message
     assert not iut.pid  # the last process was shut down
@@ -169,22 +172,24 @@ def test_a_crashing_hanging_or_garbling_iut_gets_error_and_is_restarted(tmp_path
 @pytest.mark.rule("IUT-006")
 def test_the_per_case_timeout_bounds_a_slow_iut(tmp_path):
     cases = select_cases(catalog(), ["RPL-004-a", "SEC-030-a"])  # 9 frames, then 1
+    quick_frame = next(c for c in cases if c.id == "SEC-030-a").steps[0].fields["frame"]
     script = tmp_path / "slow_iut.py"
-    script.write_text("FRAME = None\n" + MISBEHAVING)
+    script.write_text(f"FRAME = {quick_frame!r}\n" + MISBEHAVING)  # 1.5 s per frame, but the quick case's
     iut = ProcessIut([sys.executable, str(script), "slow"], request_timeout=5.0, cwd=str(ROOT), env=env())
-    run = run_cases(cases, iut, configure=configure_for, tx_checker=tx_checker, case_timeout=1.0)
+    run = run_cases(cases, iut, configure=configure_for, tx_checker=tx_checker, case_timeout=4.0)
     by_id = {r.case_id: r for r in run.results}
     slow, quick = by_id["RPL-004-a"], by_id["SEC-030-a"]
-    assert slow.verdict is Verdict.ERROR and "timeout" in slow.message
-    # bounded by the 1 s case timeout, not by the 5 s request timeout (nine
-    # frames would take 45 s); the slack absorbs killing the IUT on a busy machine
-    assert slow.duration < 4.5
-    assert quick.verdict is Verdict.PASS
+    assert slow.verdict is Verdict.ERROR and "timeout" in slow.message, slow.message
+    # bounded by the 4 s case timeout: without it the nine frames take 13.5 s
+    # (no request reaches its 5 s); 6 s of slack absorb a loaded machine
+    assert slow.duration < 10.0
+    # the quick case has no sleep and 4 s for three requests of milliseconds
+    assert quick.verdict is Verdict.PASS, quick.message
 
 
-def test_a_missing_iut_command_is_error_not_traceback():
+def test_a_missing_iut_command_is_one_line_not_traceback():
     proc = v2v("conformance", "run", "--iut", "/nonexistent/iut-binary", "-k", "SEC-030-a")
-    assert proc.returncode == 1 and "ERROR" in proc.stdout and "Traceback" not in proc.stderr
+    assert proc.returncode == 2 and "command not found" in proc.stderr and "Traceback" not in proc.stderr
 
 
 @pytest.mark.rule("IUT-011")

@@ -65,7 +65,9 @@ def test_iso_conversions_and_now():
     t64 = t.iso_to_time64("2026-01-01T00:00:00.5Z")
     assert t64 == t.unix_to_time64(1_767_225_600) + 500_000
     assert t.time64_to_iso(t64) == "2026-01-01T00:00:00.500000Z"
-    assert abs(t.now_time64() - t.unix_to_time64(__import__("time").time())) < 2_000_000
+    # the two clock reads may be seconds apart on a loaded machine; a missing
+    # TAI - UTC offset (37 s) still fails
+    assert abs(t.now_time64() - t.unix_to_time64(__import__("time").time())) < 20_000_000
     with pytest.raises(ValueError):
         t.iso_to_time64("yesterday")
 

@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import enum
 import json
+import os
 import sys
+import tempfile
 from pathlib import Path
 from typing import Any, BinaryIO
 
@@ -18,6 +20,7 @@ from rich.console import Console
 
 __all__ = [
     "CliError",
+    "check_output",
     "progress_bar",
     "ExitCode",
     "emit_json",
@@ -40,6 +43,8 @@ class ExitCode(enum.IntEnum):
     USAGE = 2
     #: interrupted by the user (Ctrl-C)
     INTERRUPTED = 130
+    #: stopped by SIGTERM
+    TERMINATED = 143
 
 
 class CliError(Exception):
@@ -94,15 +99,62 @@ def open_output(path: str, *, force: bool) -> BinaryIO:
         raise CliError(f"{path}: cannot write ({exc.strerror})") from None
 
 
+def check_output(path: str, *, force: bool) -> None:
+    """Refuse, before any work, an output file that exists (without
+    ``force``) or whose directory is missing."""
+    if path == "-":
+        return
+    p = Path(path)
+    if p.exists() and not force:
+        raise CliError(f"{path}: already exists (use --force to overwrite)")
+    if p.is_dir():
+        raise CliError(f"{path}: is a directory")
+    if not (p.parent if str(p.parent) else Path(".")).is_dir():
+        raise CliError(f"{path}: cannot write (no such directory {p.parent})")
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def write_output(path: str, data: bytes, *, force: bool) -> None:
-    """Write ``data`` to ``path`` (``-`` is stdout), refusing to overwrite."""
-    fh = open_output(path, force=force)
+    """Write ``data`` to ``path`` (``-`` is stdout), refusing to overwrite.
+
+    A file is written whole or not at all: into a temporary file beside it,
+    flushed to disk, then renamed over ``path``; an interruption or a crash
+    leaves the old file (or none), never a partial or empty one.  The file
+    gets the mode an ordinary ``open()`` would give (0666 less the umask).
+    """
+    if path == "-":
+        sys.stdout.buffer.write(data)
+        sys.stdout.buffer.flush()
+        return
+    p = Path(path)
+    if p.exists() and not force:
+        raise CliError(f"{path}: already exists (use --force to overwrite)")
+    if p.is_dir():
+        raise CliError(f"{path}: is a directory")
     try:
-        fh.write(data)
-        fh.flush()
-    finally:
-        if fh is not sys.stdout.buffer:
-            fh.close()
+        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".part", dir=str(p.parent) if str(p.parent) else ".")
+    except OSError as exc:
+        raise CliError(f"{path}: cannot write ({exc.strerror})") from None
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.chmod(tmp, 0o666 & ~_umask())
+        os.replace(tmp, p)
+    except BaseException as exc:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        if isinstance(exc, OSError):
+            raise CliError(f"{path}: cannot write ({exc.strerror})") from None
+        raise
 
 
 def emit_json(obj: Any) -> None:

@@ -4,12 +4,15 @@ implementation under test (spec/iut-protocol.md)."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import signal
+import threading
 from typing import Any
 
 from rich.markup import escape
 
-from ._common import CliError, ExitCode, emit_json, err, open_output, out, progress_bar
+from ._common import CliError, ExitCode, check_output, emit_json, err, out, progress_bar, write_output
 
 HELP = "list the conformance cases or run them against an implementation under test"
 
@@ -48,8 +51,15 @@ verdicts: PASS, FAIL, NON-STRICT (right verdict, other reason; FAIL with
 hung or broke the protocol: it is restarted and the run goes on),
 UNSUPPORTED (needs a capability the IUT does not declare).
 
+Report files are written when the run has finished, each whole (temp file
+and rename); Ctrl-C or SIGTERM ends the case in progress, stops the adapters
+and writes no report (an existing file stays as it was).  An adapter answer
+that breaks the protocol (not JSON, not UTF-8, longer than 4 MiB, nested
+deeper than 64, a list where a value belongs) is an ERROR for that case.
+
 exit status: 0 when no case is FAIL, ERROR or INCONCLUSIVE; 1 otherwise;
-2 on bad usage.
+2 on bad usage or when the IUT cannot start at all (one line, with the
+adapter's standard error); 130 on Ctrl-C, 143 on SIGTERM.
 """
 
 
@@ -105,7 +115,11 @@ in-process reference oracle; a finding is an rx the oracle REJECTs and the IUT
 accepts, a tick where the IUT misses an expiry the oracle reports, a crash, a
 hang or a protocol violation.  Each is saved as a JSON reproducer in --out.
 
-exit status: 0 with no findings, 1 with findings, 2 on bad usage.
+A progress bar (scenarios, findings) is drawn on standard error when it is
+a terminal.
+
+exit status: 0 with no findings, 1 with findings, 2 on bad usage or when the
+IUT cannot start at all (one line, with the adapter's standard error).
 """
 
 
@@ -153,24 +167,19 @@ def run_list(args: argparse.Namespace) -> int:
 
 def run_run(args: argparse.Namespace) -> int:
     from conformance import report
-    from conformance.adapter import ProcessIut, TcpIut, parse_hostport
+    from conformance.adapter import IutFailure, ProcessIut, TcpIut, parse_hostport
     from conformance.cases import configure_for, tx_checker
 
     if args.timeout <= 0 or args.request_timeout <= 0:
         raise CliError("--timeout and --request-timeout must be positive")
     if args.workers < 0:
         raise CliError("--workers must be >= 0")
-    from pathlib import Path
-
-    # refuse to overwrite before spending time on the catalog and the run
+    # refuse to overwrite before spending time on the catalog and the run;
+    # the reports are written (whole, temp file + rename) only after it
     for path in (args.junit, args.json_file, args.html):
-        if path and path != "-" and Path(path).exists() and not args.force:
-            raise CliError(f"{path}: already exists (use --force to overwrite)")
-    cases = _cases(args)
-    outputs = {}
-    for name, path in (("junit", args.junit), ("json", args.json_file), ("html", args.html)):
         if path:
-            outputs[name] = open_output(path, force=args.force)
+            check_output(path, force=args.force)
+    cases = _cases(args)
     if args.iut is not None:
         try:
             iut: Any = ProcessIut(args.iut, request_timeout=args.request_timeout)
@@ -193,7 +202,8 @@ def run_run(args: argparse.Namespace) -> int:
         TextColumn("{task.fields[last]}"),
         disable=args.no_progress or not err.is_terminal,
     )
-    with progress:
+    stop = threading.Event()
+    with progress, _stop_on_signals(stop) as stopped:
         task = progress.add_task("run", total=len(cases), last="")
 
         def on_result(r: Any) -> None:
@@ -202,26 +212,71 @@ def run_run(args: argparse.Namespace) -> int:
         from ..perf import default_workers, run_cases_parallel
 
         workers = 1 if args.iut is None else (args.workers or default_workers())
-        run = run_cases_parallel(
-            cases,
-            (lambda: ProcessIut(args.iut, request_timeout=args.request_timeout)) if workers > 1 else (lambda: iut),
-            workers=workers,
-            configure=configure_for,
-            tx_checker=tx_checker,
-            case_timeout=args.timeout,
-            strict=args.strict,
-            on_result=on_result,
-        )
+        try:
+            run = run_cases_parallel(
+                cases,
+                (lambda: ProcessIut(args.iut, request_timeout=args.request_timeout)) if workers > 1 else (lambda: iut),
+                workers=workers,
+                configure=configure_for,
+                tx_checker=tx_checker,
+                case_timeout=args.timeout,
+                strict=args.strict,
+                on_result=on_result,
+                require_start=True,
+                stop=stop,
+            )
+        except IutFailure as exc:
+            if stopped:
+                raise KeyboardInterrupt from None
+            raise CliError(_start_failure(iut.description, exc)) from None
+    if stopped or run.interrupted:
+        # no report of a run that did not finish: the files named are not
+        # written (an existing one is left as it was)
+        err.print(f"{stopped[0] if stopped else 'interrupted'}: {len(run.results)} of {len(cases)} cases ran; no report written")
+        return int(ExitCode.TERMINATED if stopped and stopped[0] == "terminated" else ExitCode.INTERRUPTED)
     report.print_summary(run, err if args.json_file == "-" else out, show_passed=args.show_passed)
     writers = {"junit": report.render_junit, "json": lambda r: report.render_json(r).encode(), "html": lambda r: report.render_html(r).encode()}
-    import sys
-
-    for name, fh in outputs.items():
-        fh.write(writers[name](run))
-        fh.flush()
-        if fh is not sys.stdout.buffer:
-            fh.close()
+    for name, path in (("junit", args.junit), ("json", args.json_file), ("html", args.html)):
+        if path:
+            write_output(path, writers[name](run), force=args.force)
     return ExitCode.OK if run.ok else ExitCode.FAILURE
+
+
+def _start_failure(description: str, exc: Any) -> str:
+    """One line: why the IUT could not start, and what it said on stderr [IUT-042]."""
+    text = f"the IUT cannot start ({description}): {exc}"
+    tail = [line.strip() for line in (getattr(exc, "stderr", "") or "").splitlines() if line.strip()]
+    if tail:
+        shown = " | ".join(tail[-5:])
+        text += f"; its standard error{' ends' if len(tail) > 5 else ''}: {shown[-1500:]}"
+    else:
+        text += "; it wrote nothing on standard error"
+    return text
+
+
+@contextlib.contextmanager
+def _stop_on_signals(stop: threading.Event) -> Any:
+    """While the run goes on, SIGINT and SIGTERM set ``stop`` (the case in
+    progress ends, the adapters are shut down) instead of killing the
+    process with report files half written.  Yields a list that holds
+    ``"interrupted"`` or ``"terminated"`` once a signal came."""
+    got: list[str] = []
+    previous: dict[int, Any] = {}
+
+    def handler(signum: int, frame: Any) -> None:
+        if got:  # a second signal: stop waiting for the case in progress
+            raise KeyboardInterrupt
+        got.append("terminated" if signum == signal.SIGTERM else "interrupted")
+        stop.set()
+
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            previous[sig] = signal.signal(sig, handler)
+    try:
+        yield got
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
 
 
 def run_fuzz(args: argparse.Namespace) -> int:
@@ -241,9 +296,34 @@ def run_fuzz(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise CliError(f"{'--iut' if args.iut is not None else '--iut-tcp'}: {exc}") from None
     try:
-        report = fuzz_iut(iut, seed=args.seed, count=args.count, time_budget=args.time_budget, out_dir=Path(args.out))
+        iut.start()
     except IutFailure as exc:
-        raise CliError(f"the IUT cannot be (re)started: {exc}") from None
+        iut.close()
+        raise CliError(_start_failure(iut.description, exc)) from None
+    from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
+
+    # a progress bar on stderr when it is a terminal: scenarios run, findings
+    progress = progress_bar(
+        TextColumn("[bold]fuzz"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TextColumn("{task.fields[findings]} findings"),
+        disable=not err.is_terminal,
+    )
+    found = 0
+
+    def on_scenario(sc: Any, finding: Any) -> None:
+        nonlocal found
+        found += finding is not None
+        progress.update(task, advance=1, findings=found)
+
+    try:
+        with progress:
+            task = progress.add_task("fuzz", total=args.count, findings=0)
+            report = fuzz_iut(iut, seed=args.seed, count=args.count, time_budget=args.time_budget, out_dir=Path(args.out), on_scenario=on_scenario)
+    except IutFailure as exc:
+        raise CliError(f"the IUT cannot be restarted: {exc}" + (f"; its standard error: {' | '.join(exc.stderr.splitlines()[-5:])}" if exc.stderr else "")) from None
     finally:
         iut.shutdown()
     console = err if args.json else out
