@@ -7,6 +7,7 @@ import gc
 import json
 import os
 import shutil
+import struct
 import subprocess
 import tracemalloc
 from pathlib import Path
@@ -32,36 +33,48 @@ def trace(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return path
 
 
-@pytest.mark.rule("TRC-001", "TRC-002", "TRC-004")
-def test_plain_mcap_reader_sees_the_documented_topics(trace: Path) -> None:
+@pytest.mark.rule("TRC-001", "TRC-002", "TRC-004", "TRC-006")
+def test_plain_mcap_reader_sees_the_documented_topics_and_schemas(trace: Path) -> None:
+    """The mcap library's own reader reads a version 2 trace: every channel
+    has a schema, every JSON message validates against its jsonschema, and
+    every frame is a CDR RxFrame naming a label defined before it."""
+    jsonschema = pytest.importorskip("jsonschema")
     with trace.open("rb") as fh:
         reader = make_reader(fh)
         assert reader.get_header().profile == "v2vproto"
         meta = {m.name: m.metadata for m in reader.iter_metadata()}
         assert set(meta) == {"v2v.trace", "v2v.trace.summary"}
+        assert json.loads(meta["v2v.trace"]["format"]) == "v2v-trace/2"
         receivers = json.loads(meta["v2v.trace"]["receivers"])
         assert len(receivers) == 2
-        topics: dict[str, tuple[str, int]] = {}
+        topics: dict[str, tuple[str, str, str, int]] = {}
         last: dict[str, int] = {}
-        prev_frame: dict[int, int] = {}
+        labels: set[int] = set()
         for schema, channel, message in reader.iter_messages(log_time_order=False):
-            assert schema is None
-            topics[channel.topic] = (channel.message_encoding, topics.get(channel.topic, ("", 0))[1] + 1)
-            if channel.topic.endswith("/frames"):
+            assert schema is not None, channel.topic
+            n = topics.get(channel.topic, ("", "", "", 0))[3]
+            topics[channel.topic] = (channel.message_encoding, schema.encoding, schema.name, n + 1)
+            if schema.encoding == "jsonschema":
+                jsonschema.validate(json.loads(message.data), json.loads(schema.data))
+            if channel.topic == "/v2v/labels":
+                entry = json.loads(message.data)
+                assert entry["id"] == message.sequence == len(labels)  # ids in order of first use
+                labels.add(entry["id"])
+            elif channel.topic.endswith("/frames"):
                 assert message.log_time >= last.get(channel.topic, 0)  # receive-time order
                 assert message.publish_time <= message.log_time
                 last[channel.topic] = message.log_time
-                prev_frame[channel.id] = message.sequence
-            elif channel.topic.endswith("/labels"):
-                label = json.loads(message.data)
-                assert label["seq"] == message.sequence
-    expect = {"/v2v/scenario": "json"}
+                assert "struct RxFrame" in schema.data.decode()
+                assert message.data[:4] == b"\x00\x01\x00\x00"  # CDR, little-endian
+                _dist, lid, length = struct.unpack_from("<dII", message.data, 4)
+                assert lid in labels and len(message.data) == 20 + length
+    expect = {"/v2v/scenario": ("json", "jsonschema", "v2v.TraceMetadata"), "/v2v/labels": ("json", "jsonschema", "v2v.Label")}
     for rid in receivers:
-        expect[f"/v2v/rx/{rid}/frames"] = "v2v-1609dot2"
-        expect[f"/v2v/rx/{rid}/labels"] = "json"
-    assert {t: enc for t, (enc, _) in topics.items()} == expect
+        expect[f"/v2v/rx/{rid}/frames"] = ("cdr", "omgidl", "v2v::RxFrame")
+    assert {t: v[:3] for t, v in topics.items()} == expect
     for rid in receivers:
-        assert topics[f"/v2v/rx/{rid}/frames"][1] == topics[f"/v2v/rx/{rid}/labels"][1] > 100
+        assert topics[f"/v2v/rx/{rid}/frames"][3] > 100
+    assert 3 <= len(labels) < sum(topics[f"/v2v/rx/{rid}/frames"][3] for rid in receivers) / 10
 
 
 @pytest.mark.rule("TRC-003")

@@ -5,7 +5,9 @@ verdicts frame by frame (spec/traces.md TRC-001, TRC-004, TRC-030, TRC-061)."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import struct
 from collections import Counter
 from pathlib import Path
 
@@ -15,7 +17,7 @@ from mcap.writer import CompressionType, Writer
 
 from v2vproto.station import ReferenceStation, StationConfig
 from v2vproto.traces import FaultConfig, Label, ScenarioConfig, TraceConfig, TraceError, generate_trace, iter_trace, read_metadata
-from v2vproto.traces.mcap_io import unix_ns_to_time64
+from v2vproto.traces.mcap_io import TraceTruncated, unix_ns_to_time64
 from v2vproto.traces.replay import replay_trace, trust_store_for
 
 
@@ -25,9 +27,21 @@ def reference_read(path: Path) -> list[tuple[int, int, int, bytes, Label | None,
     in the order the pairs complete, unpaired frames at the end."""
     frames: dict[tuple[int, int], tuple[int, int, bytes]] = {}
     labels: dict[tuple[int, int], Label] = {}
+    table: dict[int, Label] = {}  # version 2: the label table, by id
     out = []
     with path.open("rb") as fh:
         for _schema, channel, m in NonSeekingReader(fh).iter_messages(log_time_order=False):
+            if channel.topic == "/v2v/labels":
+                entry = json.loads(m.data)
+                table[entry.pop("id")] = Label.from_json(json.dumps({"seq": 0, **entry}))[1]
+                continue
+            if channel.message_encoding == "cdr":  # version 2: the frame names its label
+                dist, lid, n = struct.unpack_from("<dII", m.data, 4)
+                label = table.get(lid)
+                if label is not None and dist == dist:
+                    label = dataclasses.replace(label, distance_m=dist)
+                out.append((int(channel.topic.split("/")[3]), m.log_time, m.publish_time, bytes(m.data[20 : 20 + n]), label, m.sequence))
+                continue
             parts = channel.topic.split("/")
             if len(parts) != 5 or parts[:3] != ["", "v2v", "rx"] or parts[4] not in ("frames", "labels"):
                 continue
@@ -161,14 +175,25 @@ def test_a_label_that_is_not_a_label_is_refused_after_good_ones(tmp_path: Path) 
             read(path)
 
 
-@pytest.mark.rule("TRC-001")
-def test_a_cut_trace_is_corrupt(trace: Path, tmp_path: Path) -> None:
+@pytest.mark.rule("TRC-001", "DEC-042")
+def test_a_cut_trace_reads_up_to_the_cut(trace: Path, tmp_path: Path) -> None:
     data = trace.read_bytes()
-    for cut in (9, 100, len(data) // 3, len(data) // 2, len(data) - 40, len(data) - 1):
+    whole = read(trace)
+    seen = []
+    for cut in (100, len(data) // 3, len(data) // 2, len(data) - 40, len(data) - 1):
         path = tmp_path / f"cut{cut}.mcap"
         path.write_bytes(data[:cut])
-        with pytest.raises(TraceError, match="corrupt"):
-            read(path)
+        got = []
+        with pytest.raises(TraceTruncated) as info:
+            for i in iter_trace(path):
+                got.append((i.receiver, i.rx_ns, i.tx_ns, i.frame, i.label, i.index))
+        assert got == whole[: len(got)] and info.value.frames == len(got) and info.value.rule == "DEC-042"
+        seen.append(len(got))
+    assert seen[0] == 0 and 0 < seen[1] < seen[2] < len(whole) and seen[-1] == len(whole)
+    path = tmp_path / "cut9.mcap"
+    path.write_bytes(data[:9])
+    with pytest.raises(TraceError):
+        read(path)
     flipped = bytearray(data)
     for i in range(200, len(data), len(data) // 7):
         flipped[i] ^= 0xFF

@@ -296,9 +296,13 @@ def run_replay(args: argparse.Namespace) -> int:
             result = replay_parallel([args.trace], workers=workers, authenticate=not args.no_auth, deadline_ms=args.deadline_ms)
     doc = result.to_dict()
     doc["trace"] = args.trace
+    # chunks that failed their checks were skipped: the figures miss their frames [DEC-041]
+    status = int(ExitCode.FAILURE if result.warnings else ExitCode.OK)
+    for warning in result.warnings:
+        err.print(f"[bold red]warning:[/] {escape(warning)}")
     if args.json:
         emit_json(doc)
-        return int(ExitCode.OK)
+        return status
     table = Table(title=f"{args.trace}: label x verdict" + ("" if result.authenticate else " (authentication disabled)"))
     for col in ("label", "ACCEPT", "DEGRADE", "REJECT", "as expected", "main reason"):
         table.add_column(col, justify="left" if col in ("label", "main reason") else "right")
@@ -318,7 +322,7 @@ def run_replay(args: argparse.Namespace) -> int:
     out.print(f"latency                    mean {fmt(link['latencyMeanMs'], ' ms')}, p95 {fmt(link['latencyP95Ms'], ' ms')}")
     out.print(f"deadline-miss rate         {fmt(link['deadlineMissRate'])} (> {link['deadlineMs']} ms)")
     out.print(f"information age            {fmt(link['informationAgeMs'], ' ms')} (time average)")
-    return int(ExitCode.OK)
+    return status
 
 
 # -- export / import --------------------------------------------------------------

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 from .annotate import ANNOTATION_PREFIX, Annotator, annotation
 from .records import Decoded, FrameDecoder, station_config_for
-from .sources import FORMATS, FrameSource, SourceEnd, SourceError, SourceFrame, detect_format
+from ..frameio.formats import FORMATS, detect_format
+from ..frameio.source import FrameRecord, FrameSource, SourceEnd, SourceError, SourceFrame
 from .summary import Summary
 
 __all__ = [

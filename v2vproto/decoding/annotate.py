@@ -17,8 +17,10 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from ..frameio.link import LINKTYPE_ETHERNET, SUPPORTED_LINKTYPES
+from ..frameio.pcap import CaptureWriter
+from ..frameio.source import FrameRecord as SourceFrame
 from .records import Decoded
-from .sources import SourceFrame
 
 __all__ = ["ANNOTATION_PREFIX", "Annotator", "annotation"]
 
@@ -57,47 +59,41 @@ def annotation(d: Decoded) -> str:
     return f"{ANNOTATION_PREFIX}{head}: {tail}"
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 class Annotator:
-    """Write records to a pcapng beside ``path``; :meth:`commit` renames it into place."""
+    """Write records to a pcapng beside ``path``; :meth:`commit` renames it
+    into place with the mode every other output gets (0666 less the umask,
+    as ``open`` would give) [DEC-031]."""
 
     def __init__(self, path: str) -> None:
         self.path = Path(path)
         fd, self._tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".part", dir=str(self.path.parent or "."))
         os.close(fd)
-        self._w: Any = None
-        self._ifnames: dict[int, bytes | None] = {}
+        self._w: CaptureWriter | None = None
         self.count = 0
 
     def write(self, sf: SourceFrame, decoded: Decoded | None) -> None:
-        from ..capture import CaptureWriter
-
         if sf.raw is None or sf.linktype is None:
             return
         if self._w is None:
-            self._w = CaptureWriter(self._tmp, linktype=sf.linktype, format="pcapng")
-            self._ifnames[sf.linktype] = None
+            self._w = CaptureWriter(self._tmp, linktype=sf.linktype if sf.linktype in SUPPORTED_LINKTYPES else LINKTYPE_ETHERNET, format="pcapng")
         comments = list(sf.comments)
         if decoded is not None:
             comments.append(annotation(decoded))
-        ts = sf.rx_ns or 0
-        if sf.linktype in self._ifnames and self._ifnames[sf.linktype] is None:
-            self._w.write(sf.raw, ts, comments=comments)
-        else:
-            # A record of another link type goes on its own interface.
-            from fractions import Fraction
-
-            ifname = self._ifnames.setdefault(sf.linktype, f"linktype-{sf.linktype}".encode())
-            self._w._w._write_packet(
-                sf.raw, linktype=sf.linktype, sec=Fraction(int(ts), 1_000_000_000), ifname=ifname, comments=[c.encode() for c in comments] or None
-            )
+        # a record of another link type (or interface) goes on its own interface
+        self._w.write(sf.raw, sf.rx_ns or 0, comments=comments, linktype=sf.linktype, interface=sf.interface)
         self.count += 1
 
     def commit(self) -> None:
         if self._w is None:  # nothing read: still an (empty) pcapng
-            from ..capture import CaptureWriter
-
             self._w = CaptureWriter(self._tmp, format="pcapng")
         self._w.close()
+        os.chmod(self._tmp, 0o666 & ~_umask())
         os.replace(self._tmp, self.path)
 
     def abort(self) -> None:

@@ -22,7 +22,8 @@ from datetime import datetime, timezone
 from typing import Any
 
 from ..linkstats import DEFAULT_DEADLINE_MS
-from .sources import SourceFrame
+from ..frameio.metadata import leap_seconds, station_config_for
+from ..frameio.source import FrameRecord as SourceFrame
 
 __all__ = ["Decoded", "FrameDecoder", "ns_to_iso", "station_config_for"]
 
@@ -36,22 +37,6 @@ def ns_to_iso(ns: int) -> str:
     sec, rem = divmod(int(ns), 1_000_000_000)
     moment = datetime.fromtimestamp(sec, tz=timezone.utc).replace(microsecond=rem // 1000)
     return moment.isoformat().replace("+00:00", "Z")
-
-
-def station_config_for(meta: dict[str, Any] | None, deadline_ms: int = DEFAULT_DEADLINE_MS) -> Any:
-    """The station configuration for an input: the trace's timing parameters
-    when it records them (the configuration ``v2v trace replay`` uses), else
-    the defaults."""
-    from ..station import StationConfig
-
-    faults = (meta or {}).get("faults") or {}
-    return StationConfig(
-        authenticate=True,
-        max_age_beacon_ms=int(faults.get("max_age_beacon_ms", 1000)),
-        max_age_coordination_ms=int(faults.get("max_age_coordination_ms", 2000)),
-        future_tolerance_ms=int(faults.get("future_tolerance_ms", 100)),
-        tactical_deadline_ms=deadline_ms,
-    )
 
 
 @dataclass(slots=True)
@@ -111,10 +96,7 @@ class FrameDecoder:
     def _setup(self, metadata: dict[str, Any] | None) -> None:
         self._ready = True
         if metadata is not None:
-            try:
-                self._leaps = int(metadata["timeBase"]["leapSeconds"])
-            except (KeyError, TypeError, ValueError):
-                self._leaps = None
+            self._leaps = leap_seconds(metadata)
         if self._trust is None:
             return
         self._store = self._trust(metadata) if callable(self._trust) else self._trust
@@ -130,7 +112,7 @@ class FrameDecoder:
 
     def to_time64(self, ns: int) -> int:
         from ..security.time import leap_seconds_before
-        from ..traces.mcap_io import unix_ns_to_time64
+        from ..frameio.mcap import unix_ns_to_time64
 
         leaps = self._leaps if self._leaps is not None else leap_seconds_before(ns // 1_000_000_000)
         return unix_ns_to_time64(ns, leaps)

@@ -36,7 +36,8 @@ from ..security import TrustStore
 from ..security.pki import build_pki
 from ..security.time import EPOCH_UNIX
 from .labels import Label
-from .mcap_io import TraceError, read_metadata, scan_trace
+from ..frameio.mcap import TraceError, read_metadata, scan_trace
+from ..frameio.metadata import ground_truth, station_config_for
 
 __all__ = ["ReplayResult", "replay_trace", "trust_store_for"]
 
@@ -58,6 +59,8 @@ class ReplayResult:
     bad_accepts_by_label: Counter[str] = field(default_factory=Counter)
     genuine: int = 0
     genuine_rejected: int = 0
+    #: what the reader skipped (chunks that failed their checks) [DEC-041]
+    warnings: list[str] = field(default_factory=list)
     #: latency of genuine frames, PRR from sequence gaps and information age of
     #: accepted beacons: the arithmetic ``v2v decode --summary`` shares
     link: LinkTotals = field(default_factory=LinkTotals)
@@ -82,6 +85,7 @@ class ReplayResult:
         for name in ("by_outcome", "by_reason", "expected_match", "expected_total", "bad_accepts_by_label"):
             getattr(self, name).update(getattr(other, name))
         self.link.merge(other.link)
+        self.warnings.extend(other.warnings)
         return self
 
     # -- figures -----------------------------------------------------------------------
@@ -143,6 +147,7 @@ class ReplayResult:
             "expectedMatch": sum(self.expected_match.values()),
             "expectedTotal": sum(self.expected_total.values()),
             "link": {"prr": r(self.prr), **self.link.figures()},
+            **({"warnings": list(self.warnings)} if self.warnings else {}),
         }
 
 
@@ -225,20 +230,12 @@ def replay_trace(
     the trace-level counts (``traces``, ground-truth PRR) go to partition 0,
     and merging the n results gives the whole replay
     (:func:`v2vproto.perf.parallel.replay_parallel`)."""
-    from ..station import ReferenceStation, StationConfig
+    from ..station import ReferenceStation
 
     meta, summary, stats = read_metadata(path)
     receivers = [int(r) for r in meta.get("receivers", [])]
-    faults = meta.get("faults", {})
     try:
-        config = StationConfig(
-            authenticate=authenticate,
-            max_age_beacon_ms=int(faults.get("max_age_beacon_ms", 1000)),
-            max_age_coordination_ms=int(faults.get("max_age_coordination_ms", 2000)),
-            future_tolerance_ms=int(faults.get("future_tolerance_ms", 100)),
-            tactical_deadline_ms=deadline_ms,
-            **(station_overrides or {}),
-        )
+        config = station_config_for(meta, deadline_ms, authenticate=authenticate, overrides=station_overrides)
     except (TypeError, ValueError) as exc:
         raise TraceError(f"trace timing parameters are invalid ({exc})", rule="TRC-002") from None
     store = trust_store_for(meta) if authenticate else None
@@ -265,7 +262,7 @@ def replay_trace(
     outcomes = {id(o): o for o in Outcome}
     epoch_ns, offset_us = EPOCH_UNIX * 1_000_000_000, leaps * 1_000_000  # now, as in unix_ns_to_time64 [TRC-003]
     frames = 0
-    for rid, _seq, rx_ns, tx_ns, frame, label, _dist in scan_trace(path, skip=others):
+    for rid, _seq, rx_ns, tx_ns, frame, label, _dist in scan_trace(path, skip=others, warn=res.warnings.append):
         station = stations.get(rid)
         if station is None:
             raise TraceError(f"frames for receiver {rid}, which the metadata does not list", rule="TRC-002")
@@ -294,9 +291,9 @@ def replay_trace(
     res.frames = frames
     _add_counts(res, counts, labels, outcomes)
     res.link = link.totals()
-    if summary is not None and part == 0:
-        res.truth_in_range = sum(int(v) for v in summary.get("inRange", {}).values())
-        res.truth_delivered = sum(int(v) for v in summary.get("deliveredInRange", {}).values())
+    truth = ground_truth(summary) if part == 0 else None
+    if truth is not None:
+        res.truth_in_range, res.truth_delivered = truth.in_range, truth.delivered_in_range
     if progress is not None:
         progress(res.frames, total)
     return res
