@@ -98,7 +98,7 @@ prrSequence, latencyFrames, latencyP95Ms, deadlineMisses, informationAgeMs}],
 plus input {name, format, records, skipped, complete, problem}.
 """
 
-_STATUSES = ("accept", "degrade", "reject", "unverified", "error")
+_STATUSES = ("accept", "degrade", "reject", "unverified", "error", "foreign")
 _TABLE_BATCH = 200
 
 
@@ -329,7 +329,7 @@ _COLUMNS = (
     ("verdict", 10, "left"),
     ("reason", 40, "left"),
 )
-_STYLE = {"ACCEPT": "green", "DEGRADE": "yellow", "REJECT": "red", "ERROR": "bold red", "UNVERIFIED": "dim"}
+_STYLE = {"ACCEPT": "green", "DEGRADE": "yellow", "REJECT": "red", "ERROR": "bold red", "UNVERIFIED": "dim", "FOREIGN": "cyan"}
 
 
 #: columns a narrow terminal drops first
@@ -384,7 +384,9 @@ class _TableWriter:
             with contextlib.suppress(ValueError, OverflowError, OSError):
                 gen_ns = int(round(time64_to_unix(gen) * 1e9))
         verdict = rec.get("verdict")
-        if verdict:
+        if rec.get("foreign"):  # someone else's traffic [DEC-016]
+            reason = f"{rec['foreign']['reason']} [{rec['foreign']['rule']}]"
+        elif verdict:
             reason = verdict["reason"] + (f" [{verdict['rule']}]" if verdict["outcome"] != "ACCEPT" else "")
         elif rec.get("error"):
             e = rec["error"]
@@ -397,7 +399,7 @@ class _TableWriter:
                 _clock(d.source.rx_ns),
                 "-" if d.station is None else str(d.station),
                 signer,
-                d.kind or rec.get("type") or "-",
+                d.kind or ("foreign" if rec.get("foreign") else rec.get("type")) or "-",
                 lf,
                 "-" if d.sequence is None else str(d.sequence),
                 _clock(gen_ns),
@@ -469,6 +471,9 @@ def _verbose(d: Any) -> None:
         bits.append(f"[{_STYLE.get(d.status, '')}]{verdict['outcome']}[/] {verdict['reason']} \\[{verdict['rule']}]")
     title = " ".join(b for b in bits if b)
     tree_value: dict[str, Any] = {}
+    if rec.get("foreign"):
+        bits.append(f"[cyan]FOREIGN[/] {escape(rec['foreign']['reason'])} \\[{rec['foreign']['rule']}]")
+        title = " ".join(b for b in bits if b)
     if rec.get("link"):
         tree_value["link"] = rec["link"]
     if rec.get("label"):
@@ -510,6 +515,8 @@ def _print_summary(doc: dict[str, Any]) -> None:
     link = doc["link"]
     v = doc["verdicts"]
     out.print("verdicts                   " + ", ".join(f"{k} {n}" for k, n in v.items() if n or k in ("ACCEPT", "REJECT")))
+    if doc.get("foreign"):
+        out.print(f"foreign traffic            {doc['foreign']} frame(s) of other 1609.2 applications (not counted as errors) \\[DEC-016]")
     if doc["reasons"]:
         out.print("reasons                    " + ", ".join(f"{k} {n}" for k, n in list(doc["reasons"].items())[:8]))
     out.print(f"PRR                        {fmt(link['prrSequence'])} (from sequence gaps)")
@@ -656,6 +663,9 @@ def _decode_all(args: argparse.Namespace, source: Any, keep: _Filter, trust: Any
         table.flush()
     if records == 0 and end is None:
         raise CliError("input holds no frame")
+    no_wsmp = records > 0 and skipped == records and end is None
+    if no_wsmp:  # a capture of something else entirely: say so, and fail [DEC-015]
+        err.print(f"[bold red]no WSMP frame:[/] none of the {records} record(s) of {escape(source.name)} is a WSMP packet (ethertype 0x88DC, or UDP port 51609) \\[DEC-002]")
     if annotator is not None:
         annotator.commit()
     problem = None
@@ -669,7 +679,10 @@ def _decode_all(args: argparse.Namespace, source: Any, keep: _Filter, trust: Any
         err.print(f"wrote {escape(str(annotator.path))}: {annotator.count} records, annotated")
     if args.summary:
         doc = summary.to_dict()
-        doc["input"] = {"name": source.name, "format": source.format, "records": records, "skipped": skipped, "complete": end is None, "problem": problem}
+        doc["input"] = {
+            "name": source.name, "format": source.format, "records": records, "skipped": skipped,
+            "complete": end is None and not source.warnings, "problem": problem, "warnings": list(source.warnings),
+        }  # fmt: skip
         if source.truth:
             in_range = sum(int(v) for v in source.truth.get("inRange", {}).values())
             delivered = sum(int(v) for v in source.truth.get("deliveredInRange", {}).values())
@@ -678,4 +691,6 @@ def _decode_all(args: argparse.Namespace, source: Any, keep: _Filter, trust: Any
             emit_json(doc)
         else:
             _print_summary(doc)
-    return int(ExitCode.FAILURE if failures or end is not None else ExitCode.OK)
+    for warning in source.warnings:  # chunks that failed their checks, skipped [DEC-041]
+        err.print(f"[bold red]warning:[/] {escape(warning)}")
+    return int(ExitCode.FAILURE if failures or end is not None or no_wsmp or source.warnings else ExitCode.OK)

@@ -49,7 +49,9 @@ def annotation(d: Decoded) -> str:
         parts.append(f"age {rec['ageMs']:.1f} ms")
     head = " ".join(parts) or "frame"
     verdict = rec.get("verdict")
-    if verdict:
+    if rec.get("foreign"):
+        tail = f"FOREIGN {rec['foreign']['reason']} [{rec['foreign']['rule']}]"
+    elif verdict:
         tail = f"{verdict['outcome']} {verdict['reason']} [{verdict['rule']}]"
     elif rec.get("error"):
         e = rec["error"]

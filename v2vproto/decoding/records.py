@@ -23,13 +23,17 @@ from typing import Any
 
 from ..linkstats import DEFAULT_DEADLINE_MS
 from ..frameio.metadata import leap_seconds, station_config_for
+from ..security.envelope import DEFAULT_PSID
+from .foreign import FOREIGN_RULE, foreign_envelope, peek_1609
 from ..frameio.source import FrameRecord as SourceFrame
 
 __all__ = ["Decoded", "FrameDecoder", "ns_to_iso", "station_config_for"]
 
-#: The verdict column for frames nothing verified / that did not decode.
+#: The verdict column for frames nothing verified / that did not decode /
+#: that are someone else's 1609.2 traffic [DEC-016].
 UNVERIFIED = "UNVERIFIED"
 ERROR = "ERROR"
+FOREIGN = "FOREIGN"
 
 
 def ns_to_iso(ns: int) -> str:
@@ -45,7 +49,7 @@ class Decoded:
 
     record: dict[str, Any]
     source: SourceFrame
-    status: str  # ACCEPT | DEGRADE | REJECT | UNVERIFIED | ERROR
+    status: str  # ACCEPT | DEGRADE | REJECT | UNVERIFIED | ERROR | FOREIGN
     kind: str | None = None  # beacon | coordination
     station: int | None = None
     function: str | None = None
@@ -56,8 +60,13 @@ class Decoded:
 
     @property
     def failed(self) -> bool:
-        """Did not decode, or the station rejected it [DEC-015]."""
+        """Did not decode, or the station rejected it [DEC-015] (someone
+        else's traffic is neither [DEC-016])."""
         return self.status in (ERROR, "REJECT")
+
+    @property
+    def foreign(self) -> bool:
+        return self.status == FOREIGN
 
 
 class FrameDecoder:
@@ -171,7 +180,14 @@ class FrameDecoder:
             try:
                 env = parse_envelope(data)
             except EnvelopeError as exc:
+                peek = peek_1609(data)  # another application's frame our profile does not read?
+                if peek is not None and peek["psid"] is not None and peek["psid"] != DEFAULT_PSID:
+                    self._foreign(d, peek)
+                    return
                 rec.update(ok=False, error={"stage": "envelope", "path": "Ieee1609Dot2Data", "reason": f"{exc.reason.name}: {exc.detail}", "rule": exc.rule})
+                return
+            if env.psid != DEFAULT_PSID:  # someone else's application [DEC-016]
+                self._foreign(d, foreign_envelope(data, env))  # type: ignore[arg-type]
                 return
             payload = env.payload
             digest = env.signer_digest
@@ -207,6 +223,33 @@ class FrameDecoder:
             pdu = codec.to_json("V2vPdu", {"protocolVersion": codec.PROTOCOL_VERSION, "message": message})
             d.value = pdu if env is None else {"envelope": rec["envelope"], "payload": pdu}
 
+    def _foreign(self, d: Decoded, envelope: dict[str, Any]) -> None:
+        """Someone else's 1609.2 frame: its envelope and why it is not ours [DEC-016]."""
+        from ..security.time import time64_to_iso
+
+        psid = envelope["psid"]
+        gen = envelope.get("generationTime64")
+        if gen is not None:
+            d.generation_time = gen
+            try:
+                envelope["generationTime"] = time64_to_iso(gen)
+            except (ValueError, OverflowError, OSError):
+                envelope["generationTime"] = None
+        signer = envelope.get("signer")
+        if signer is not None:
+            d.record["signer"] = {"kind": signer["kind"], "digest": signer["digest"]}
+        d.record.update(
+            ok=False,
+            type="Ieee1609Dot2Data",
+            psid=psid,
+            foreign={
+                "reason": f"PSID 0x{psid:X} ({psid}): another application's, not this protocol's 0x{DEFAULT_PSID:X}",
+                "rule": FOREIGN_RULE,
+                "envelope": envelope,
+            },
+        )
+        d.value = {"foreign": d.record["foreign"]}
+
     def _finish(self, d: Decoded, verdict: Any) -> None:
         rec = d.record
         rec.setdefault("type", None)
@@ -238,6 +281,9 @@ class FrameDecoder:
         else:
             d.status = UNVERIFIED if rec.get("ok") else ERROR
             rec["verdict"] = None
+        rec.setdefault("foreign", None)
+        if rec["foreign"] is not None:  # whatever the station said, it is not our traffic
+            d.status = FOREIGN
         rec["verified"] = verdict is not None
         rec["station"] = d.station
         rec["sequence"] = d.sequence

@@ -16,7 +16,8 @@ figures for the same trace):
   ``--trust``, every beacon that decoded and was not generated after its
   receipt [DEC-022];
 * **verdict counts**: ACCEPT / DEGRADE / REJECT from the station, or
-  UNVERIFIED, and ERROR for frames that did not decode.
+  UNVERIFIED, ERROR for frames that did not decode, and FOREIGN for other
+  1609.2 applications' frames, counted apart from our errors [DEC-016].
 """
 
 from __future__ import annotations
@@ -109,7 +110,7 @@ class Summary:
 
     @staticmethod
     def _statuses(c: Counter[str]) -> dict[str, int]:
-        order = ("ACCEPT", "DEGRADE", "REJECT", "UNVERIFIED", "ERROR")
+        order = ("ACCEPT", "DEGRADE", "REJECT", "UNVERIFIED", "ERROR", "FOREIGN")
         return {k: c.get(k, 0) for k in order}
 
     def to_dict(self) -> dict[str, Any]:
@@ -136,6 +137,7 @@ class Summary:
         return {
             "frames": self.frames,
             "failed": self.failed,
+            "foreign": self.statuses.get("FOREIGN", 0),  # other applications' frames, not errors [DEC-016]
             "verified": self.verifying,
             "messages": dict(self.messages.most_common()),
             "verdicts": self._statuses(self.statuses),

@@ -258,13 +258,15 @@ class TraceWriter:
         receivers: list[int],
         *,
         chunk_size: int = 1 << 20,
+        compression: str = "zstd",
     ) -> None:
         from mcap.writer import CompressionType, Writer
 
         metadata = {**metadata, "format": TRACE_FORMAT}
+        kind = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "": CompressionType.NONE}[compression]
         self._own = not hasattr(output, "write")
         self._fh: IO[bytes] = open(output, "wb") if self._own else output  # type: ignore[arg-type]
-        self._w = Writer(self._fh, compression=CompressionType.ZSTD, chunk_size=chunk_size)
+        self._w = Writer(self._fh, compression=kind, chunk_size=chunk_size)
         self._w.start(profile=PROFILE, library="v2vproto")
         self.metadata = metadata
         self._leaps = int(metadata["timeBase"]["leapSeconds"])
