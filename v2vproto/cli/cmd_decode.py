@@ -661,7 +661,7 @@ def _decode_all(args: argparse.Namespace, source: Any, keep: _Filter, trust: Any
             _verbose(single[0])
     if table is not None:
         table.flush()
-    if records == 0 and end is None:
+    if records == 0 and end is None and not source.warnings:
         raise CliError("input holds no frame")
     no_wsmp = records > 0 and skipped == records and end is None
     if no_wsmp:  # a capture of something else entirely: say so, and fail [DEC-015]
