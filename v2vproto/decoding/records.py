@@ -22,13 +22,18 @@ from datetime import datetime, timezone
 from typing import Any
 
 from ..linkstats import DEFAULT_DEADLINE_MS
-from .sources import SourceFrame
+from ..frameio.metadata import leap_seconds, station_config_for
+from ..security.envelope import DEFAULT_PSID
+from .foreign import FOREIGN_RULE, foreign_envelope, peek_1609
+from ..frameio.source import FrameRecord as SourceFrame
 
 __all__ = ["Decoded", "FrameDecoder", "ns_to_iso", "station_config_for"]
 
-#: The verdict column for frames nothing verified / that did not decode.
+#: The verdict column for frames nothing verified / that did not decode /
+#: that are someone else's 1609.2 traffic [DEC-016].
 UNVERIFIED = "UNVERIFIED"
 ERROR = "ERROR"
+FOREIGN = "FOREIGN"
 
 
 def ns_to_iso(ns: int) -> str:
@@ -38,29 +43,13 @@ def ns_to_iso(ns: int) -> str:
     return moment.isoformat().replace("+00:00", "Z")
 
 
-def station_config_for(meta: dict[str, Any] | None, deadline_ms: int = DEFAULT_DEADLINE_MS) -> Any:
-    """The station configuration for an input: the trace's timing parameters
-    when it records them (the configuration ``v2v trace replay`` uses), else
-    the defaults."""
-    from ..station import StationConfig
-
-    faults = (meta or {}).get("faults") or {}
-    return StationConfig(
-        authenticate=True,
-        max_age_beacon_ms=int(faults.get("max_age_beacon_ms", 1000)),
-        max_age_coordination_ms=int(faults.get("max_age_coordination_ms", 2000)),
-        future_tolerance_ms=int(faults.get("future_tolerance_ms", 100)),
-        tactical_deadline_ms=deadline_ms,
-    )
-
-
 @dataclass(slots=True)
 class Decoded:
     """One decoded frame: ``record`` is the JSON object; the rest is typed."""
 
     record: dict[str, Any]
     source: SourceFrame
-    status: str  # ACCEPT | DEGRADE | REJECT | UNVERIFIED | ERROR
+    status: str  # ACCEPT | DEGRADE | REJECT | UNVERIFIED | ERROR | FOREIGN
     kind: str | None = None  # beacon | coordination
     station: int | None = None
     function: str | None = None
@@ -71,8 +60,13 @@ class Decoded:
 
     @property
     def failed(self) -> bool:
-        """Did not decode, or the station rejected it [DEC-015]."""
+        """Did not decode, or the station rejected it [DEC-015] (someone
+        else's traffic is neither [DEC-016])."""
         return self.status in (ERROR, "REJECT")
+
+    @property
+    def foreign(self) -> bool:
+        return self.status == FOREIGN
 
 
 class FrameDecoder:
@@ -111,10 +105,7 @@ class FrameDecoder:
     def _setup(self, metadata: dict[str, Any] | None) -> None:
         self._ready = True
         if metadata is not None:
-            try:
-                self._leaps = int(metadata["timeBase"]["leapSeconds"])
-            except (KeyError, TypeError, ValueError):
-                self._leaps = None
+            self._leaps = leap_seconds(metadata)
         if self._trust is None:
             return
         self._store = self._trust(metadata) if callable(self._trust) else self._trust
@@ -130,7 +121,7 @@ class FrameDecoder:
 
     def to_time64(self, ns: int) -> int:
         from ..security.time import leap_seconds_before
-        from ..traces.mcap_io import unix_ns_to_time64
+        from ..frameio.mcap import unix_ns_to_time64
 
         leaps = self._leaps if self._leaps is not None else leap_seconds_before(ns // 1_000_000_000)
         return unix_ns_to_time64(ns, leaps)
@@ -189,7 +180,14 @@ class FrameDecoder:
             try:
                 env = parse_envelope(data)
             except EnvelopeError as exc:
+                peek = peek_1609(data)  # another application's frame our profile does not read?
+                if peek is not None and peek["psid"] is not None and peek["psid"] != DEFAULT_PSID:
+                    self._foreign(d, peek)
+                    return
                 rec.update(ok=False, error={"stage": "envelope", "path": "Ieee1609Dot2Data", "reason": f"{exc.reason.name}: {exc.detail}", "rule": exc.rule})
+                return
+            if env.psid != DEFAULT_PSID:  # someone else's application [DEC-016]
+                self._foreign(d, foreign_envelope(data, env))  # type: ignore[arg-type]
                 return
             payload = env.payload
             digest = env.signer_digest
@@ -225,6 +223,33 @@ class FrameDecoder:
             pdu = codec.to_json("V2vPdu", {"protocolVersion": codec.PROTOCOL_VERSION, "message": message})
             d.value = pdu if env is None else {"envelope": rec["envelope"], "payload": pdu}
 
+    def _foreign(self, d: Decoded, envelope: dict[str, Any]) -> None:
+        """Someone else's 1609.2 frame: its envelope and why it is not ours [DEC-016]."""
+        from ..security.time import time64_to_iso
+
+        psid = envelope["psid"]
+        gen = envelope.get("generationTime64")
+        if gen is not None:
+            d.generation_time = gen
+            try:
+                envelope["generationTime"] = time64_to_iso(gen)
+            except (ValueError, OverflowError, OSError):
+                envelope["generationTime"] = None
+        signer = envelope.get("signer")
+        if signer is not None:
+            d.record["signer"] = {"kind": signer["kind"], "digest": signer["digest"]}
+        d.record.update(
+            ok=False,
+            type="Ieee1609Dot2Data",
+            psid=psid,
+            foreign={
+                "reason": f"PSID 0x{psid:X} ({psid}): another application's, not this protocol's 0x{DEFAULT_PSID:X}",
+                "rule": FOREIGN_RULE,
+                "envelope": envelope,
+            },
+        )
+        d.value = {"foreign": d.record["foreign"]}
+
     def _finish(self, d: Decoded, verdict: Any) -> None:
         rec = d.record
         rec.setdefault("type", None)
@@ -256,6 +281,9 @@ class FrameDecoder:
         else:
             d.status = UNVERIFIED if rec.get("ok") else ERROR
             rec["verdict"] = None
+        rec.setdefault("foreign", None)
+        if rec["foreign"] is not None:  # whatever the station said, it is not our traffic
+            d.status = FOREIGN
         rec["verified"] = verdict is not None
         rec["station"] = d.station
         rec["sequence"] = d.sequence
