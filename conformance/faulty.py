@@ -22,7 +22,7 @@ from v2vproto.security import _oer
 from v2vproto.security.crypto import hashed_id8
 from v2vproto.security.envelope import verify_signature
 from v2vproto.security.ssp import ALL_FUNCTIONS, make_ssp
-from v2vproto.station import ReferenceStation, Role
+from v2vproto.station import ReferenceStation, Role, SendScheduler
 from v2vproto.station.replay import ReplayCache
 from v2vproto.station.sequence import SequenceTracker
 from v2vproto.station.station import _Reject
@@ -257,6 +257,50 @@ class AlwaysDigestStation(ReferenceStation):
         return sign_data(payload, credential=cred, generation_time=now, psid=self.config.psid, signer="digest")
 
 
+# -- congestion (spec/congestion.md) --------------------------------------------------
+
+
+class _OneQueueScheduler(SendScheduler):
+    """FAULT: one queue, no classes: every frame is a routine beacon's [CNG-001], [CNG-030]."""
+
+    def enqueue(self, frame: bytes, now: int, **kw: Any) -> int:
+        return super().enqueue(frame, now, priority=5)
+
+    def admit_beacon(self, now: int, priority: int = 5) -> None:
+        super().admit_beacon(now, 5)
+
+
+class _FixedRateScheduler(SendScheduler):
+    def admit_beacon(self, now: int, priority: int = 5) -> None:
+        return None  # FAULT: the beacon interval never adapts to the load [CNG-020]
+
+
+class _LateScheduler(SendScheduler):
+    def transmit(self, now: int) -> list[bytes]:
+        for q in self._queue:
+            q.latest = 1 << 62  # FAULT: a queued frame never lapses: sent however late [CNG-032]
+        return super().transmit(now)
+
+
+def _scheduler_iut(cls: type[SendScheduler], name: str) -> type[ReferenceIut]:
+    class _Iut(ReferenceIut):
+        implementation = {"name": f"faulty IUT: {name}", "version": "0"}
+
+        def make_scheduler(self) -> Any:
+            return cls()
+
+    _Iut.__name__ = f"FaultyIut_{name.replace('-', '_')}"
+    return _Iut
+
+
+class _TenHzExpiryIut(ReferenceIut):
+    implementation = {"name": "faulty IUT: neighbor-expiry-10hz", "version": "0"}
+
+    def station_config(self, parameters: dict[str, Any]) -> Any:
+        # FAULT: neighbours expire after 500 ms, as if every sender beaconed at 10 Hz [CNG-040]
+        return dataclasses.replace(super().station_config(parameters), neighbor_expiry_ms=500)
+
+
 def _faults() -> dict[str, Fault]:
     items = [
         Fault(
@@ -358,6 +402,34 @@ def _faults() -> dict[str, Fault]:
             _station_iut(AlwaysDigestStation, "always-digest"),
             # TX-001-a, TX-007-b, TX-007-d: a preamble beacon or proposal fails (INCONCLUSIVE)
             ("TX-003-a", "TX-002-a", "TX-005-a", "TX-001-b", "TX-004-a", "TX-006-a", "TX-007-a"),
+        ),
+        Fault(
+            "no-prioritisation",
+            "one send queue without classes: first in, first out, every frame under the beacon class's budget",
+            ("CNG-001", "CNG-002", "CNG-030"),
+            _scheduler_iut(_OneQueueScheduler, "no-prioritisation"),
+            ("CNG-030-a", "CNG-030-b", "CNG-031-a", "CNG-012-a", "CNG-002-a"),
+        ),
+        Fault(
+            "beacons-never-adapted",
+            "beacons at the configured rate whatever the channel load",
+            ("CNG-020",),
+            _scheduler_iut(_FixedRateScheduler, "beacons-never-adapted"),
+            ("CNG-020-a", "CNG-020-b"),
+        ),
+        Fault(
+            "late-sends",
+            "sends queued frames however long they waited, past their queue delay",
+            ("CNG-032",),
+            _scheduler_iut(_LateScheduler, "late-sends"),
+            ("CNG-032-a",),
+        ),
+        Fault(
+            "neighbor-expiry-10hz",
+            "expires a neighbour after 500 ms of silence, as if every sender beaconed at 10 Hz",
+            ("CNG-040", "BEL-002"),
+            _TenHzExpiryIut,
+            ("CNG-040-a",),
         ),
     ]
     return {f.name: f for f in items}

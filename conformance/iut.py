@@ -81,6 +81,7 @@ class ReferenceIut:
     def __init__(self) -> None:
         self.station: Any = None
         self.identity: Credential | None = None
+        self.scheduler: Any = None
 
     # -- hooks for faulty variants -------------------------------------------
     def station_config(self, parameters: dict[str, Any]) -> Any:
@@ -102,6 +103,12 @@ class ReferenceIut:
         from v2vproto.station import ReferenceStation
 
         return ReferenceStation(config, trust, credential)
+
+    def make_scheduler(self) -> Any:
+        """The send scheduler of ``tx.congestion`` (spec/congestion.md)."""
+        from v2vproto.station import SendScheduler
+
+        return SendScheduler()
 
     # -- the protocol ----------------------------------------------------------
     def handle(self, request: dict[str, Any]) -> dict[str, Any]:
@@ -154,6 +161,7 @@ class ReferenceIut:
             raise IutError("BAD_REQUEST", "configure.identity.privateKey is not an EC key")
         self.identity = Credential(cert, key)
         self.station = self.make_station(config, trust, self.identity)
+        self.scheduler = self.make_scheduler()
         return {}
 
     def op_rx(self, req: dict[str, Any]) -> dict[str, Any]:
@@ -225,7 +233,22 @@ class ReferenceIut:
 
     def op_trigger(self, req: dict[str, Any]) -> dict[str, Any]:
         station = self._need_station()
+        if "cbr" in req:  # the channel load the radio measured [CNG-010]
+            try:
+                self.scheduler.observe_load(req["cbr"], req["time"])
+            except ValueError as exc:
+                raise IutError("BAD_REQUEST", f"trigger.cbr: {exc}") from None
+        if req["action"] == "transmit":  # what the scheduler sends now [CNG-030]..[CNG-032]
+            before = len(self.scheduler.dropped)
+            frames = self.scheduler.transmit(req["time"])
+            return {"frames": [b64encode(f) for f in frames], "dropped": len(self.scheduler.dropped) - before}
         frames, extra = self.transmit(station, req)
+        if req.get("queue"):  # handed to the scheduler, sent by a later 'transmit'
+            for f in frames:
+                self.scheduler.enqueue(f, req["time"])
+            return {"frames": [], "queued": len(frames), **extra}
+        for f in frames:
+            self.scheduler.record_sent(f, req["time"])
         return {"frames": [b64encode(f) for f in frames], **extra}
 
     def transmit(self, station: Any, req: dict[str, Any]) -> tuple[list[bytes], dict[str, Any]]:
@@ -238,7 +261,11 @@ class ReferenceIut:
                 state = req.get("state")
                 if not isinstance(state, dict):
                     raise IutError("BAD_REQUEST", "trigger beacon: missing object 'state'")
-                return [self.build_beacon(station, _from_jer("TacticalBeacon", state), now)], {}
+                body = _from_jer("TacticalBeacon", state)
+                self.admit_beacon(body, now)  # CNG-020: the load-adapted interval
+                frame = self.build_beacon(station, body, now)
+                self.scheduler.beacon_sent(now)
+                return [frame], {}
             if action == "propose":
                 if not isinstance(req.get("parameters"), dict):
                     # a PROPOSE carries the function's parameters [MSG-035]
@@ -268,9 +295,15 @@ class ReferenceIut:
     def build_beacon(self, station: Any, state: dict[str, Any], now: int) -> bytes:
         return station.build_beacon(state, now)
 
+    def admit_beacon(self, state: dict[str, Any], now: int) -> None:
+        from v2vproto.station import message_priority
+
+        self.scheduler.admit_beacon(now, message_priority("beacon", state))
+
     def op_reset(self, req: dict[str, Any]) -> dict[str, Any]:
         self.station = None
         self.identity = None
+        self.scheduler = None
         return {}
 
     def op_shutdown(self, req: dict[str, Any]) -> dict[str, Any]:

@@ -45,13 +45,14 @@ CAPABILITIES = (
     "query.transactions",
     "tx.beacon",
     "tx.coordination",
+    "tx.congestion",
 )
 
 #: Error codes of a failed response [IUT-003].
 ERROR_CODES = ("UNSUPPORTED", "BAD_REQUEST", "NOT_CONFIGURED", "INTERNAL")
 
 VERDICTS = ("ACCEPT", "DEGRADE", "REJECT")
-TRIGGER_ACTIONS = ("beacon", "propose", "commit", "abort", "clear")
+TRIGGER_ACTIONS = ("beacon", "propose", "commit", "abort", "clear", "transmit")
 QUERY_WHAT = ("neighbors", "transactions")
 
 

@@ -16,8 +16,12 @@ from typing import Any
 
 from ..model import Case, Step
 from .env import IUT_ID, PEER2, _pem, environment
+from .congestion import CONGESTION_CHECKS, congestion_family
 from .families import FAMILIES
-from .txchecks import check_trigger
+from .txchecks import TX_CHECKS, check_trigger
+
+FAMILIES["congestion"] = congestion_family  # spec/congestion.md
+TX_CHECKS.update(CONGESTION_CHECKS)
 
 __all__ = ["FAMILIES", "catalog", "configure_for", "configure_for_receiver", "coverage", "oracle_answers", "tx_checker"]
 

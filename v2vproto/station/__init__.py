@@ -10,6 +10,7 @@ from .config import DEFAULT_CONFIG, StationConfig
 from .lifecycle import TERMINAL, TRANSITIONS, LifecycleError, Role, TxInput, TxState, transition
 from .neighbors import NeighborEntry
 from .peek import PayloadHeader, PeekError, peek_payload, rewrite_header
+from .scheduler import DEFAULT_CONGESTION, CongestionConfig, SendScheduler, frame_priority, message_priority
 from .sequence import seq_newer
 from .station import LocalProtocolError, ReferenceStation
 from .transactions import TransactionInfo
@@ -30,7 +31,9 @@ from .verdict import (
 
 __all__ = [
     "AUTHORITY_LEVELS",
+    "CongestionConfig",
     "DEFAULT_CONFIG",
+    "DEFAULT_CONGESTION",
     "TERMINAL",
     "TRANSITIONS",
     "Event",
@@ -49,12 +52,15 @@ __all__ = [
     "ReferenceStation",
     "ResponderCommitted",
     "Role",
+    "SendScheduler",
     "StationConfig",
     "TransactionInfo",
     "TxInput",
     "TxKey",
     "TxState",
     "Verdict",
+    "frame_priority",
+    "message_priority",
     "peek_payload",
     "rewrite_header",
     "seq_newer",
