@@ -4,9 +4,11 @@
 It speaks the IUT adapter protocol (spec/iut-protocol.md, version 1.0) on
 standard input and output, one JSON object per line, and translates each
 request into calls on "the vendor's implementation".  Here that
-implementation is v2vproto's own reference station, standing in for a
-vendor's stack: replace the five marked calls (configure, receive, timers,
-queries, transmit) with calls into your own code.
+implementation is v2vproto's own reference station and send scheduler,
+standing in for a vendor's stack: replace the five marked calls (configure,
+receive, timers, queries, transmit) with calls into your own code.  Without
+a congestion-aware send queue, drop ``tx.congestion`` from the capabilities
+(its cases are then UNSUPPORTED) and the scheduler calls.
 
 Run the suite against it:
 
@@ -42,6 +44,7 @@ CAPABILITIES = [
     "query.transactions",
     "tx.beacon",
     "tx.coordination",
+    "tx.congestion",
 ]
 TX_STATES = {"PROPOSED": "proposed", "COMMITTED": "committed", "ABORTED": "aborted", "CLEARED": "cleared", "EXPIRED": "expired"}
 
@@ -57,6 +60,7 @@ class Adapter:
 
     def __init__(self) -> None:
         self.station: Any = None
+        self.scheduler: Any = None
 
     # ---- the vendor's implementation: configure ---------------------------
     def configure(self, req: dict[str, Any]) -> None:
@@ -76,6 +80,9 @@ class Adapter:
         known = {f.name for f in dataclasses.fields(StationConfig) if f.init}
         params = {k: v for k, v in req["parameters"].items() if k in known}
         self.station = ReferenceStation(StationConfig(**params), trust, Credential(cert, key))  # type: ignore[arg-type]
+        from v2vproto.station import SendScheduler
+
+        self.scheduler = SendScheduler()  # the send queue of tx.congestion (spec/congestion.md)
 
     def need(self) -> Any:
         if self.station is None:
@@ -91,7 +98,7 @@ class Adapter:
             self.configure(req)
             return {}
         if op == "reset":
-            self.station = None
+            self.station = self.scheduler = None
             return {}
         if op == "shutdown":
             return {}
@@ -134,11 +141,26 @@ class Adapter:
         from v2vproto import codec
         from v2vproto.station import LocalProtocolError
 
+        from v2vproto.station import message_priority
+
         station, now, action = self.need(), req["time"], req["action"]
+        sched = self.scheduler
         extra: dict[str, Any] = {}
+        if "cbr" in req:  # the channel busy ratio the radio measured [CNG-010]
+            try:
+                sched.observe_load(req["cbr"], now)
+            except ValueError as exc:
+                raise Refused("BAD_REQUEST", f"trigger.cbr: {exc}") from None
+        if action == "transmit":  # a transmission opportunity of the send queue [IUT-050]
+            before = len(sched.dropped)
+            sent = sched.transmit(now)
+            return {"frames": [base64.b64encode(f).decode("ascii") for f in sent], "dropped": len(sched.dropped) - before}
         try:
             if action == "beacon":
-                frame = station.build_beacon(codec.from_json("TacticalBeacon", json.dumps(req["state"])), now)
+                state = codec.from_json("TacticalBeacon", json.dumps(req["state"]))
+                sched.admit_beacon(now, message_priority("beacon", state))  # CNG-020
+                frame = station.build_beacon(state, now)
+                sched.beacon_sent(now)
             elif action == "propose":
                 params = codec.from_json("FunctionParameters", json.dumps(req["parameters"]))
                 res = req.get("resource")
@@ -156,6 +178,10 @@ class Adapter:
                     frame = station.clear(key, req.get("outcome", "completed"), now)
         except LocalProtocolError as exc:
             raise Refused("BAD_REQUEST", f"{exc.reason.name}: {exc.detail}") from None
+        if req.get("queue"):  # to the send queue; a later 'transmit' sends it
+            sched.enqueue(frame, now)
+            return {"frames": [], "queued": 1, **extra}
+        sched.record_sent(frame, now)
         return {"frames": [base64.b64encode(frame).decode("ascii")], **extra}
 
 

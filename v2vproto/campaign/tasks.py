@@ -74,6 +74,20 @@ METRIC_COLUMNS: dict[str, tuple[str, ...]] = {
     ),
 }
 
+#: The congestion task: each figure of spec/congestion.md's ablation for
+#: prioritisation off and on over the same seeded scenario, and the paired
+#: difference on - off (``d_``) [CNG-060]..[CNG-062].
+_CNG_DELTAS = ("prr", "prr_beacon", "prr_coord", "p95_beacon_ms", "p95_coord_ms", "miss_beacon", "miss_coord", "age_mean_ms", "age_p95_ms")
+
+
+def _congestion_columns() -> tuple[str, ...]:
+    from ..traces.congestion import ARM_FIGURES
+
+    return (*(f"{f}_{arm}" for arm in ("off", "on") for f in ARM_FIGURES), *(f"d_{f}" for f in _CNG_DELTAS))
+
+
+METRIC_COLUMNS["congestion"] = _congestion_columns()
+
 #: Scenario families: one episode kind each, or ``mixed`` (all of them).
 SCENARIO_FAMILIES = ("hotspot", "crossing", "contingency", "mixed")
 
@@ -139,6 +153,8 @@ def run_cell(cell: Cell) -> dict[str, Scalar]:
         return _replay(cell)
     if cell.task == "conformance":
         return _conformance(cell)
+    if cell.task == "congestion":
+        return _congestion(cell)
     raise ValueError(f"unknown task {cell.task!r}")
 
 
@@ -208,6 +224,36 @@ def replay_metrics(result: Any, *, transmitted: int) -> dict[str, Scalar]:
         "bad_accepts": result.bad_accepts,
         "verdict_match_rate": sum(result.expected_match.values()) / expected_total if expected_total else None,
     }
+
+
+# -- congestion ----------------------------------------------------------------
+
+#: receivers per congestion run (the nearest to the centre): more coordination samples
+CONGESTION_RECEIVERS = 8
+
+
+def _congestion(cell: Cell) -> dict[str, Scalar]:
+    """Prioritisation off and on over the same cell (same scenario, seed and
+    link streams): the paired arms of spec/congestion.md's ablation."""
+    from dataclasses import replace
+
+    from ..traces.congestion import ARM_FIGURES, OfferedLoad, measure_trace
+
+    base = trace_config(cell)
+    # episodes every 12 s (the shortest period) for more coordination traffic
+    scenario = replace(base.scenario, episode_period_s=12.0)
+    out: dict[str, Scalar] = {}
+    arms = {}
+    for arm, on in (("off", False), ("on", True)):
+        load = OfferedLoad(priority_queueing=on, beacon_adaptation=on)
+        config = replace(base, scenario=scenario, congestion=load, receivers=min(CONGESTION_RECEIVERS, cell.aircraft))
+        arms[arm] = measure_trace(config)
+        for f in ARM_FIGURES:
+            out[f"{f}_{arm}"] = arms[arm][f]
+    for f in _CNG_DELTAS:
+        a, b = arms["off"][f], arms["on"][f]
+        out[f"d_{f}"] = None if a is None or b is None else b - a
+    return out
 
 
 # -- conformance -------------------------------------------------------------

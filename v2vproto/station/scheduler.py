@@ -83,14 +83,20 @@ def message_priority(kind: str, body: dict[str, Any]) -> int:
     return _LIFECYCLE_CLASS.get(body.get("lifecycle", "propose"), 4)
 
 
-def _classify(frame: bytes) -> tuple[int, tuple[int, int] | None]:
-    """(priority class, transaction key or None) of a signed frame."""
+def _classify(frame: bytes) -> tuple[int, tuple[int, int] | None, int]:
+    """(priority class, transaction key or None, the last Time64 at which its
+    content is valid) of a signed frame."""
     try:
         kind, body = decode_pdu(parse_envelope(frame).payload)
     except (EnvelopeError, DecodeError) as exc:
         raise ValueError(f"frame does not parse: {exc}") from None
-    key = None if kind == "beacon" else (body["initiator"], body["transactionId"])
-    return message_priority(kind, body), key
+    if kind == "beacon":
+        key = None
+        valid_until = (body["generationTime"] + body["validityMs"]) * _MS + _MS - 1
+    else:
+        key = (body["initiator"], body["transactionId"])
+        valid_until = body["validity"]["notAfter"] * _MS + _MS - 1  # inclusive in ms
+    return message_priority(kind, body), key, valid_until
 
 
 def frame_priority(frame: bytes) -> int:
@@ -253,13 +259,14 @@ class SendScheduler:
 
     def enqueue(self, frame: bytes, now: int, *, priority: int | None = None, generation_time: int | None = None) -> int:
         """Hold ``frame`` for sending; returns its priority class.  It may go
-        on air until its generation time plus ``max_queue_delay_ms`` [CNG-032]."""
-        own, tx = _classify(frame)
+        on air until its generation time plus ``max_queue_delay_ms``, and not
+        after its own validity [CNG-032]."""
+        own, tx, valid_until = _classify(frame)
         p = own if priority is None else priority
         if p not in PRIORITY_CLASSES:
             raise ValueError(f"priority must be one of {PRIORITY_CLASSES}, got {p!r}")
         gen = now if generation_time is None else generation_time
-        latest = gen + self.config.max_queue_delay_ms * _MS
+        latest = min(gen + self.config.max_queue_delay_ms * _MS, valid_until)
         if tx is not None:  # CNG-031: an earlier step of the transaction goes first, raised to this class
             for q in self._queue:
                 if q.tx == tx and q.priority > p:

@@ -32,6 +32,8 @@ from typing import IO, Any
 
 from ..security.pki import BuiltPki, build_pki
 from ..security.time import leap_seconds_before, time64_to_unix, unix_to_time32
+from ..station.scheduler import message_priority
+from .congestion import ChannelLoad, OfferedLoad
 from .faults import Delivery, FaultConfig, FaultInjector
 from .frames import Sender, beacon_message, coordination_message, sign_frame
 from .labels import Label
@@ -55,6 +57,8 @@ class TraceConfig:
     #: how many aircraft receive: the one nearest the centre first
     receivers: int = 1
     pki_seed: str = "v2vproto-trace"
+    #: the channel load follows from what the aircraft send [CNG-060]..[CNG-062]; None: off
+    congestion: OfferedLoad | None = None
 
     def __post_init__(self) -> None:
         if not 1 <= self.receivers <= self.scenario.n_aircraft:
@@ -95,7 +99,7 @@ def trace_metadata(config: TraceConfig, scn: Scenario, receivers: list[int], pki
     """The ``v2v.trace`` metadata record [TRC-002]."""
     start = config.scenario.start_time64
     leaps = leap_seconds_before(time64_to_unix(start))
-    return {
+    meta: dict[str, Any] = {
         "format": TRACE_FORMAT,
         "scenario": config.scenario.to_dict(),
         "link": config.link.to_dict(),
@@ -111,6 +115,9 @@ def trace_metadata(config: TraceConfig, scn: Scenario, receivers: list[int], pki
         },
         "timeBase": {"startTime64": start, "leapSeconds": leaps, "unit": "ns since the Unix epoch (MCAP log/publish time)"},
     }
+    if config.congestion is not None:  # recorded only when on: other traces are unchanged
+        meta["congestion"] = config.congestion.to_dict()
+    return meta
 
 
 _Emit = tuple[int, int, int, int, bytes, Label]  # receiver, rx64, tx64, -, frame, label
@@ -156,6 +163,8 @@ def iter_received(
     neighbor_counts: dict[int, int] = {}
     max_range = link.max_range_m
     ac_items = sorted(scn.aircraft.items())
+    load = None if config.congestion is None else ChannelLoad(config.congestion, density, cfg.n_aircraft, cfg.start_time64)
+    by_message: dict[str, Counter[str]] = {"inRange": Counter(), "deliveredInRange": Counter(), "transmitted": Counter()}
 
     def update_neighbors(t: float) -> None:
         pos = {sid: ac.position(t) for sid, ac in ac_items}
@@ -186,9 +195,23 @@ def iter_received(
                 yield rid, rx64, tx_of, frame, label
             sender = senders[sid]
             kind = "coordination" if is_coord else "beacon"
+            if load is not None and not is_coord and not load.beacon_due(sid, tx64, scn.aircraft[sid].state(t)[2]):
+                continue  # CNG-062: the adapted interval has not passed
             seq = sender.next_seq(kind)
             signer = sender.policy.choose(tx64 // 1000)
             transmitted += 1
+            rho, qf, frame = density, 1.0, None
+            if load is not None:  # CNG-060, CNG-061: every frame counts, heard or not
+                gen_ms = tx64 // 1000
+                if is_coord:
+                    message = coordination_message(scn, script, seq, gen_ms)
+                else:
+                    message = beacon_message(scn, scn.aircraft[sid], t, seq, gen_ms, neighbor_counts.get(sid, 0))
+                frame = sign_frame(message, sender.credential, tx64, signer)
+                prio = message_priority(*message)
+                load.sent(tx64, len(frame), prio)
+                rho, qf = load.effective_density(tx64), load.queue_factor(tx64, prio)
+                by_message["transmitted"][kind] += 1
             sp = scn.aircraft[sid].position(t)
             hits: list[tuple[int, float, float]] = []
             for rid in receivers:
@@ -198,22 +221,25 @@ def iter_received(
                 dist = math.sqrt((sp[0] - rp[0]) ** 2 + (sp[1] - rp[1]) ** 2 + (sp[2] - rp[2]) ** 2)
                 if dist <= link.range_m:
                     in_range[rid] += 1
+                    by_message["inRange"][kind] += 1
                 if dist > max_range:
                     continue
                 rng = link_rng[rid]
-                if rng.random() < link.reception_probability(dist, density):
-                    hits.append((rid, dist, link.sample_latency_ms(rng, density)))
+                if rng.random() < link.reception_probability(dist, rho):
+                    hits.append((rid, dist, link.sample_latency_ms(rng, rho, qf)))
             if not hits:
                 continue
-            gen_ms = tx64 // 1000
-            if is_coord:
-                message = coordination_message(scn, script, seq, gen_ms)
-            else:
-                message = beacon_message(scn, scn.aircraft[sid], t, seq, gen_ms, neighbor_counts.get(sid, 0))
-            frame = sign_frame(message, sender.credential, tx64, signer)
+            if frame is None:
+                gen_ms = tx64 // 1000
+                if is_coord:
+                    message = coordination_message(scn, script, seq, gen_ms)
+                else:
+                    message = beacon_message(scn, scn.aircraft[sid], t, seq, gen_ms, neighbor_counts.get(sid, 0))
+                frame = sign_frame(message, sender.credential, tx64, signer)
             for rid, dist, lat_ms in hits:
                 if dist <= link.range_m:
                     delivered[rid] += 1
+                    by_message["deliveredInRange"][kind] += 1
                 d = Delivery(rid, tx64 + round(lat_ms * 1000), tx64, frame, kind, message, sid, dist)
                 for rx64, out_frame, label in injector.apply(d):
                     counter += 1
@@ -232,6 +258,9 @@ def iter_received(
                 "frames": dict(sorted(by_label.items())),
             }
         )
+        if load is not None:  # per message class, only when the offered load is on [CNG-060]
+            stats["byMessage"] = {k: dict(sorted(v.items())) for k, v in by_message.items()}
+            stats["cbrMean"] = load.mean_cbr
 
 
 def generate_trace(

@@ -190,8 +190,9 @@ class LinkModel:
         q = self.queue_ms(density)
         return math.sqrt(base_var + q * q / self.queue_shape)
 
-    def sample_latency_ms(self, rng: random.Random, density: float) -> float:
-        """One latency draw (ms) [TRC-022]."""
+    def sample_latency_ms(self, rng: random.Random, density: float, queue_factor: float = 1.0) -> float:
+        """One latency draw (ms) [TRC-022]; ``queue_factor`` scales the mean
+        queueing delay (a priority class's, [CNG-061]; 1 draws as before)."""
         mean, jitter = self.impairment.mean_latency_ms, self.impairment.jitter_ms
         if jitter > 0:
             if self.jitter_reading == "sd":
@@ -202,6 +203,8 @@ class LinkModel:
         else:
             base = mean
         q = self.queue_ms(density)
+        if queue_factor != 1.0:
+            q *= queue_factor
         if q > 0:
             if self.queue_shape == 1.0:
                 base += rng.expovariate(1.0 / q)  # the original draw, kept exactly
