@@ -36,6 +36,7 @@ from typing import Any
 
 __all__ = [
     "ELEMENT_BUDGET",
+    "FRAME_ELEMENT_BUDGET",
     "MAX_INTEGER_OCTETS",
     "Fault",
     "read_certificate",
@@ -46,6 +47,8 @@ __all__ = [
 
 #: SEQUENCE OF elements one certificate may hold, all lists together [PKI-005].
 ELEMENT_BUDGET = 32
+#: ... and all the certificates one frame carries, together [SEC-021], [PKI-005].
+FRAME_ELEMENT_BUDGET = 16
 #: Octets of an unconstrained integer (minChainLength, chainLengthRange) and
 #: of a PSID [PKI-005], [SEC-002].
 MAX_INTEGER_OCTETS = 4
@@ -76,7 +79,12 @@ def read_length(b: bytes, p: int, end: int, rule: str) -> tuple[int, int]:
     n = first & 0x7F
     if n == 0 or n > 3 or p + 1 + n > end:
         raise Fault(rule, "bad length determinant")
-    value = int.from_bytes(b[p + 1 : p + 1 + n], "big")
+    if n == 1:
+        value = b[p + 1]
+    elif n == 2:
+        value = (b[p + 1] << 8) | b[p + 2]
+    else:
+        value = (b[p + 1] << 16) | (b[p + 2] << 8) | b[p + 3]
     if value < 0x80 or b[p + 1] == 0:
         raise Fault(rule, f"non-canonical length determinant {b[p : p + 1 + n].hex()} (not the fewest octets)")
     return value, p + 1 + n
@@ -115,16 +123,27 @@ def read_point(b: bytes, p: int, end: int, rule: str) -> tuple[tuple[str, Any], 
     raise Fault(rule, f"EccP256CurvePoint tag {tag:02x} is not an alternative")
 
 
+def _uint(b: bytes, p: int, end: int, what: str) -> tuple[int, int]:
+    """A semi-constrained INTEGER (0..MAX) at ``p``: length and the fewest
+    octets (at most :data:`MAX_INTEGER_OCTETS`)."""
+    n = b[p] if p < end else 0
+    if n == 0 or n > MAX_INTEGER_OCTETS or p + 1 + n > end:
+        raise Fault(_PROFILE if n else _NONCANONICAL, f"{what}: integer of {n} octets")
+    if n > 1 and b[p + 1] == 0:
+        raise Fault(_NONCANONICAL, f"{what}: non-minimal integer {b[p + 1 : p + 1 + n].hex()}")
+    return int.from_bytes(b[p + 1 : p + 1 + n], "big"), p + 1 + n
+
+
 class _Cursor:
     """One certificate being read: position, end, and the element budget."""
 
     __slots__ = ("b", "end", "p", "budget")
 
-    def __init__(self, b: bytes, p: int, end: int) -> None:
+    def __init__(self, b: bytes, p: int, end: int, budget: int) -> None:
         self.b = b
         self.p = p
         self.end = end
-        self.budget = ELEMENT_BUDGET
+        self.budget = budget
 
     def take(self, n: int, what: str) -> bytes:
         p = self.p
@@ -143,7 +162,11 @@ class _Cursor:
     def preamble(self, allowed: int, what: str) -> int:
         """A one-octet preamble; bits outside ``allowed`` are padding (or an
         extension bit the caller handles through ``allowed``)."""
-        pre = self.octet(f"the {what} preamble")
+        p = self.p
+        if p >= self.end:
+            raise Fault(_PROFILE, f"the certificate ends inside the {what} preamble")
+        pre = self.b[p]
+        self.p = p + 1
         if pre & ~allowed & 0xFF:
             raise Fault(_NONCANONICAL, f"{what}: padding bits {pre & ~allowed & 0xFF:02x} set in the preamble")
         return pre
@@ -162,27 +185,24 @@ class _Cursor:
         n, self.p = read_quantity(self.b, self.p, self.end, _NONCANONICAL)
         self.budget -= n
         if self.budget < 0:
-            raise Fault(_BUDGET, f"{what}: more than {ELEMENT_BUDGET} SEQUENCE OF elements in one certificate")
+            raise Fault(_BUDGET, f"{what}: more SEQUENCE OF elements than the profile allows ({ELEMENT_BUDGET} in a certificate, {FRAME_ELEMENT_BUDGET} in a frame's)")
         return n
 
     def unsigned(self, what: str) -> int:
         """A semi-constrained INTEGER (0..MAX): length and the fewest octets."""
-        n = self.octet(f"the length of {what}")
-        if n == 0 or n > MAX_INTEGER_OCTETS:
-            raise Fault(_PROFILE if n else _NONCANONICAL, f"{what}: integer of {n} octets")
-        raw = self.take(n, what)
-        if n > 1 and raw[0] == 0:
-            raise Fault(_NONCANONICAL, f"{what}: non-minimal integer {raw.hex()}")
-        return int.from_bytes(raw, "big")
+        value, self.p = _uint(self.b, self.p, self.end, what)
+        return value
 
     def signed(self, what: str) -> int:
         """An unconstrained INTEGER: length and the fewest two's complement octets."""
-        n = self.octet(f"the length of {what}")
-        if n == 0 or n > MAX_INTEGER_OCTETS:
+        p, b = self.p, self.b
+        n = b[p] if p < self.end else 0
+        if n == 0 or n > MAX_INTEGER_OCTETS or p + 1 + n > self.end:
             raise Fault(_PROFILE if n else _NONCANONICAL, f"{what}: integer of {n} octets")
-        raw = self.take(n, what)
+        raw = b[p + 1 : p + 1 + n]
         if n > 1 and ((raw[0] == 0 and raw[1] < 0x80) or (raw[0] == 0xFF and raw[1] >= 0x80)):
             raise Fault(_NONCANONICAL, f"{what}: non-minimal integer {raw.hex()}")
+        self.p = p + 1 + n
         return int.from_bytes(raw, "big", signed=True)
 
     def open_type_end(self, what: str) -> int:
@@ -197,49 +217,58 @@ class _Cursor:
             raise Fault(_NONCANONICAL, f"{what}: the open type's length is not the length of its value")
 
 
-def read_certificate(b: bytes, p: int, end: int) -> tuple[dict[str, Any], int, int, int]:
+def read_certificate(b: bytes, p: int, end: int, budget: int = ELEMENT_BUDGET) -> tuple[dict[str, Any], int, int, int, int]:
     """Read one explicit certificate of the profile starting at ``p`` (not
-    past ``end``): (value, toBeSigned start, toBeSigned end, certificate end).
-    Raises :class:`Fault`."""
-    c = _Cursor(b, p, end)
-    pre = c.preamble(0x80, "Certificate")
-    if not pre & 0x80:
+    past ``end``): (value, toBeSigned start, toBeSigned end, certificate end,
+    the element budget left).  ``budget`` is the SEQUENCE OF elements it may
+    hold (a frame's certificates share one budget) [PKI-005].  Raises
+    :class:`Fault`."""
+    # the fixed head: preamble (signature present, 7 padding bits), version 3,
+    # type explicit, issuer sha256AndDigest <8> | self sha256
+    if p + 5 > end:
+        raise Fault(_PROFILE, "the certificate ends inside its head")
+    pre = b[p]
+    if pre != 0x80:
+        if pre & 0x7F:
+            raise Fault(_NONCANONICAL, f"Certificate: padding bits {pre & 0x7F:02x} set in the preamble")
         raise Fault(_PROFILE, "an explicit certificate carries a signature")
-    if c.octet("version") != 3:
+    if b[p + 1] != 3:
         raise Fault(_PROFILE, "certificate version is not 3")
-    ctype = c.octet("type")
+    ctype = b[p + 2]
     if ctype != 0:
         raise Fault(_PROFILE, "only explicit certificates are supported" if ctype == 1 else f"certificate type {ctype}")
-    tag = c.octet("issuer")
+    tag = b[p + 3]
     issuer: tuple[str, Any]
     if tag == 0x80:
-        issuer = ("sha256AndDigest", c.take(8, "the issuer digest"))
+        if p + 12 > end:
+            raise Fault(_PROFILE, "the certificate ends inside the issuer digest")
+        issuer = ("sha256AndDigest", b[p + 4 : p + 12])
+        tbs_start = p + 12
     elif tag == 0x81:
-        alg = c.octet("the issuer's hash algorithm")
-        if alg != 0:
+        if b[p + 4] != 0:
             raise Fault(_PROFILE, "self-signed certificates must use sha256")
         issuer = ("self", "sha256")
+        tbs_start = p + 5
     else:
         raise Fault(_PROFILE, f"issuer alternative {tag:02x} is not supported")
-    tbs_start = c.p
+    c = _Cursor(b, tbs_start, end, budget)
     tbs = _read_tbs_certificate(c)
-    tbs_end = c.p
+    tbs_end = q = c.p
     # signature: ecdsaNistP256Signature with an x-only rSig [PKI-004]
-    if c.octet("signature") != 0x80:
+    if q + 66 > end:
+        raise Fault(_PROFILE, "the certificate ends inside its signature")
+    if b[q] != 0x80:
         raise Fault(_PROFILE, "an explicit certificate needs an ecdsaNistP256Signature")
-    rtag = c.octet("rSig")
-    if rtag != 0x80:
-        raise Fault(_NONCANONICAL, f"the certificate's rSig must be x-only (tag 80), not {rtag:02x}")
-    r = c.take(32, "rSig")
-    s = c.take(32, "sSig")
+    if b[q + 1] != 0x80:
+        raise Fault(_NONCANONICAL, f"the certificate's rSig must be x-only (tag 80), not {b[q + 1]:02x}")
     value = {
         "version": 3,
         "type": "explicit",
         "issuer": issuer,
         "toBeSigned": tbs,
-        "signature": ("ecdsaNistP256Signature", {"rSig": ("x-only", r), "sSig": s}),
+        "signature": ("ecdsaNistP256Signature", {"rSig": ("x-only", b[q + 2 : q + 34]), "sSig": b[q + 34 : q + 66]}),
     }
-    return value, tbs_start, tbs_end, c.p
+    return value, tbs_start, tbs_end, q + 66, c.budget
 
 
 def _read_tbs_certificate(c: _Cursor) -> dict[str, Any]:
@@ -254,14 +283,17 @@ def _read_tbs_certificate(c: _Cursor) -> dict[str, Any]:
     if not pre & 0x18:
         raise Fault(_PROFILE, "neither appPermissions nor certIssuePermissions present")
     tbs: dict[str, Any] = {"id": _read_certificate_id(c)}
-    tbs["cracaId"] = c.take(3, "cracaId")
-    tbs["crlSeries"] = int.from_bytes(c.take(2, "crlSeries"), "big")
-    start = int.from_bytes(c.take(4, "validityPeriod.start"), "big")
-    unit = c.octet("validityPeriod.duration")
+    # cracaId <3>, crlSeries <2>, validityPeriod: start <4>, duration <tag> <2>
+    b, p = c.b, c.p
+    if p + 12 > c.end:
+        raise Fault(_PROFILE, "the certificate ends inside its validityPeriod")
+    unit = b[p + 9]
     if not 0x80 <= unit <= 0x86:
         raise Fault(_PROFILE, f"Duration alternative {unit:02x}")
-    count = int.from_bytes(c.take(2, "validityPeriod.duration"), "big")
-    tbs["validityPeriod"] = {"start": start, "duration": (_DURATIONS[unit - 0x80], count)}
+    tbs["cracaId"] = b[p : p + 3]
+    tbs["crlSeries"] = (b[p + 3] << 8) | b[p + 4]
+    tbs["validityPeriod"] = {"start": int.from_bytes(b[p + 5 : p + 9], "big"), "duration": (_DURATIONS[unit - 0x80], (b[p + 10] << 8) | b[p + 11])}
+    c.p = p + 12
     if pre & 0x20:
         tbs["assuranceLevel"] = c.take(1, "assuranceLevel")
     if pre & 0x10:
@@ -275,11 +307,16 @@ def _read_tbs_certificate(c: _Cursor) -> dict[str, Any]:
     if pre & 0x01:
         tbs["encryptionKey"] = _read_public_encryption_key(c)
     # verifyKeyIndicator: verificationKey ecdsaNistP256, a compressed point
-    if c.octet("verifyKeyIndicator") != 0x80 or c.octet("verificationKey") != 0x80:
+    b, p = c.b, c.p
+    if p + 35 > c.end:
+        raise Fault(_PROFILE, "the certificate ends inside verifyKeyIndicator")
+    if b[p] != 0x80 or b[p + 1] != 0x80:
         raise Fault(_PROFILE, "verifyKeyIndicator must be an ecdsaNistP256 verificationKey")
-    point, c.p = read_point(c.b, c.p, c.end, _PROFILE)
-    if point[0] not in ("compressed-y-0", "compressed-y-1"):
+    form = b[p + 2]
+    if form != 0x82 and form != 0x83:
         raise Fault(_PROFILE, "the verification key must be a compressed point (canonical form)")
+    point = ("compressed-y-0" if form == 0x82 else "compressed-y-1", b[p + 3 : p + 35])
+    c.p = p + 35
     tbs["verifyKeyIndicator"] = ("verificationKey", ("ecdsaNistP256", point))
     return tbs
 
@@ -315,21 +352,44 @@ def _read_certificate_id(c: _Cursor) -> tuple[str, Any]:
 
 
 def _read_psid_ssps(c: _Cursor) -> list[dict[str, Any]]:
+    # the longest list of a ticket: read with locals, not cursor calls
+    count = c.count("appPermissions")
+    b, p, end = c.b, c.p, c.end
     out = []
-    for _ in range(c.count("appPermissions")):
-        pre = c.preamble(0x80, "PsidSsp")
-        entry: dict[str, Any] = {"psid": c.unsigned("psid")}
-        if pre & 0x80:
-            tag = c.octet("ssp")
+    for _ in range(count):
+        if p >= end:
+            raise Fault(_PROFILE, "the certificate ends inside appPermissions")
+        pre = b[p]
+        if pre & 0x7F:
+            raise Fault(_NONCANONICAL, f"PsidSsp: padding bits {pre & 0x7F:02x} set in the preamble")
+        psid, p = _uint(b, p + 1, end, "psid")
+        entry: dict[str, Any] = {"psid": psid}
+        if pre:
+            if p >= end:
+                raise Fault(_PROFILE, "the certificate ends inside an ssp")
+            tag = b[p]
             if tag == 0x80:
-                entry["ssp"] = ("opaque", c.octets("opaque SSP"))
+                n, p = read_length(b, p + 1, end, _NONCANONICAL)
+                if p + n > end:
+                    raise Fault(_PROFILE, "the certificate ends inside an opaque SSP")
+                entry["ssp"] = ("opaque", b[p : p + n])
+                p += n
             elif tag == 0x81:  # bitmapSsp, an extension alternative: an open type
-                stop = c.open_type_end("bitmapSsp")
-                entry["ssp"] = ("bitmapSsp", c.octets("bitmapSsp", 0, 31))
-                c.close(stop, "bitmapSsp")
+                outer, p = read_length(b, p + 1, end, _NONCANONICAL)
+                stop = p + outer
+                n, p = read_length(b, p, end, _NONCANONICAL)
+                if n > 31:
+                    raise Fault(_PROFILE, f"bitmapSsp: size {n} outside 0..31")
+                if p + n != stop:
+                    raise Fault(_NONCANONICAL, "bitmapSsp: the open type's length is not the length of its value")
+                if stop > end:
+                    raise Fault(_PROFILE, "the certificate ends inside a bitmapSsp")
+                entry["ssp"] = ("bitmapSsp", b[p:stop])
+                p = stop
             else:
                 raise Fault(_PROFILE, f"ServiceSpecificPermissions alternative {tag:02x} is not supported")
         out.append(entry)
+    c.p = p
     return out
 
 

@@ -53,12 +53,15 @@ DURATION_SECONDS: dict[str, float] = {
 
 
 
-def read_parts(data: bytes, pos: int, end: int) -> tuple[dict[str, Any], int, int, int]:
+def read_parts(
+    data: bytes, pos: int, end: int, budget: int = _coer.ELEMENT_BUDGET
+) -> tuple[dict[str, Any], int, int, int, int]:
     """The strict canonical read of one certificate (:func:`._coer.read_certificate`):
-    (value, toBeSigned start, toBeSigned end, end), or :class:`CertificateError`
-    naming the rule the octets break [PKI-001], [PKI-004], [PKI-005]."""
+    (value, toBeSigned start, toBeSigned end, end, element budget left), or
+    :class:`CertificateError` naming the rule the octets break [PKI-001],
+    [PKI-004], [PKI-005]."""
     try:
-        return _coer.read_certificate(data, pos, end)
+        return _coer.read_certificate(data, pos, end, budget)
     except _coer.Fault as fault:
         raise CertificateError(Reason.INVALID_CERTIFICATE, fault.detail, fault.rule) from None
 
@@ -266,7 +269,7 @@ class Certificate:
         """Read one certificate at ``data[pos:]`` (not past ``end``): (the
         certificate, the position after it).  One linear pass; raises
         :class:`CertificateError` only."""
-        value, tbs_start, tbs_end, stop = read_parts(data, pos, end)
+        value, tbs_start, tbs_end, stop, _ = read_parts(data, pos, end)
         return cls.build(data[pos:stop], value, data[tbs_start:tbs_end]), stop
 
     @classmethod
@@ -292,14 +295,15 @@ class Certificate:
                 psid_ssps[entry["psid"]] = bytes(ssp[1])
             else:  # an opaque SSP is never read as a bitmap [PKI-010]
                 psid_ssps[entry["psid"]] = OpaqueSsp(ssp[1])
-        issue = tuple(
+        groups = tbs.get("certIssuePermissions")
+        issue = () if not groups else tuple(
             IssuePermission(
                 psids=_ranges(g["subjectPermissions"]),
                 min_chain_length=g.get("minChainLength", 1),
                 chain_length_range=g.get("chainLengthRange", 0),
                 app=bool(g.get("eeType", (b"\x80", 8))[0][0] & 0x80),
             )
-            for g in tbs.get("certIssuePermissions", ())
+            for g in groups
         )
         period = tbs["validityPeriod"]
         unit, count = period["duration"]
@@ -315,7 +319,10 @@ class Certificate:
         elif id_kind == "name":
             name = id_value
         digest = hashlib.sha256(coer).digest()
-        cert = cls(
+        # the fields in one step (a frozen dataclass's __init__ sets them one by
+        # one through object.__setattr__; this runs for every carried certificate)
+        cert = object.__new__(cls)
+        cert.__dict__.update(
             coer=coer,
             value=value,
             tbs_octets=tbs_octets,

@@ -307,9 +307,10 @@ def parse_envelope(frame: bytes, memo: CertificateMemo | None = None) -> SignedF
             certs = (known,)
             pos = end - 66
         else:
+            budget = _coer.FRAME_ELEMENT_BUDGET  # shared by the frame's certificates [SEC-021], [PKI-005]
             for _ in range(count):
                 try:
-                    value, tbs_a, tbs_b, stop = read_parts(frame, pos, end)
+                    value, tbs_a, tbs_b, stop, budget = read_parts(frame, pos, end, budget)
                 except CertificateError as exc:
                     raise _bad(f"signer certificate: {exc.detail}", exc.reason, exc.rule) from None
                 parts.append((pos, stop, value, tbs_a, tbs_b))

@@ -109,7 +109,9 @@ class TrustStore:
         ``decoded`` is the certificate the envelope parse read from these octets
         (:attr:`~.envelope.SignedFrame.certificates`): it is used instead of a
         second decode [SEC-030]."""
-        cached = self.lookup(hashed_id8(coer) if digest is None else digest)
+        if digest is None:
+            digest = hashed_id8(coer) if decoded is None else decoded.hashed_id8
+        cached = self.lookup(digest)
         if cached is not None and cached.coer == coer:
             return cached
         if decoded is not None and decoded.coer == coer:
