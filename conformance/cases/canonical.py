@@ -134,6 +134,11 @@ def forms(env: Environment, t: int = T0) -> list[Form]:
     aa_default = _reissue(aa.certificate.coer, aa_tbs, root, head=aa_head)
     child = _reissue(c, tt, aa, issuer_octets=aa_default)
     add("PKI-004-f", ("PKI-004", "SEC-001", "PKI-022"), "a carried CA certificate sending minChainLength's DEFAULT value (re-signed by the root)", _carried(env, t, 1, [child, aa_default]))
+    # a ticket over the element budget: 4,000 PsidSsp entries, refused at
+    # its count, before they are read [PKI-005], [SEC-008]
+    after_perms = perms + 2 + 1 + len(old_psid) + 5  # quantity, then the one PsidSsp: 80 <psid> 81 03 02 01 f9
+    many = tt[:perms] + b"\x02\x0f\xa0" + b"".join(b"\x00\x02" + (0x100 + i).to_bytes(2, "big") for i in range(4_000)) + tt[after_perms:]
+    add("PKI-005-a", ("PKI-005", "SEC-008"), "a ticket with 4,000 PsidSsp entries (re-signed by its CA), a 16 KB frame", _carried(env, t, 1, [_reissue(c, many, aa)]))
     return out
 
 
