@@ -79,7 +79,7 @@ def test_asn1tools_decodes_the_forms_that_strictness_rejects():
     # the canonical encodings of values outside the profile (neither data nor
     # extDataHash, both, a header extension, an rSig point) are not
     # re-encoding questions: the profile forbids the value
-    values_outside = {"SEC-001-f", "SEC-002-f", "SEC-006-a", "SEC-012-a", "SEC-012-b", "PKI-004-b"}
+    values_outside = {"SEC-001-f", "SEC-002-f", "SEC-006-a", "SEC-012-a", "SEC-012-b", "PKI-004-b", "PKI-005-a"}
     for cid, _, _, frame in forms(env()):
         if cid in values_outside:
             assert security().encode("Ieee1609Dot2Data", security().spec.decode("Ieee1609Dot2Data", frame)) == frame
