@@ -261,3 +261,16 @@ def test_memo_hits_skip_the_read():
     second = envelope.parse_envelope(frame, memo)
     assert second.certificates[0] is first.certificates[0]
     assert isinstance(first.certificates[0], Certificate) and len(memo) == 1
+
+
+@pytest.mark.rule("SEC-007", "PKI-020")
+def test_the_trust_cache_is_bounded_in_octets_as_well_as_entries():
+    e = env()
+    certs = [c.certificate for c in e.credentials.values()] + [e.main.aa.certificate]
+    size = max(len(c.coer) for c in certs)
+    store = TrustStore(cache_size=1000, cache_octets=3 * size)
+    for cert in certs:
+        store.add_certificate(cert)
+        assert store._cached_octets <= 3 * size and len(store) <= 3
+    assert store.lookup(certs[-1].hashed_id8) is certs[-1]  # the newest stays
+    assert store.lookup(certs[0].hashed_id8) is None  # the oldest went, by octets

@@ -59,11 +59,16 @@ _OK = "PKI-020"
 class TrustStore:
     """Anchors, a bounded certificate cache, and cached chain results."""
 
-    def __init__(self, *, max_chain_length: int = DEFAULT_MAX_CHAIN_LENGTH, cache_size: int = 4096) -> None:
+    def __init__(
+        self, *, max_chain_length: int = DEFAULT_MAX_CHAIN_LENGTH, cache_size: int = 4096, cache_octets: int = 16 << 20
+    ) -> None:
         if max_chain_length < 1:
             raise ValueError("max_chain_length must be >= 1")
         self.max_chain_length = max_chain_length
         self.cache_size = cache_size
+        #: the cache is bounded in octets of certificates too [SEC-007]
+        self.cache_octets = cache_octets
+        self._cached_octets = 0
         self._anchors: dict[bytes, Certificate] = {}
         self._cache: OrderedDict[bytes, Certificate] = OrderedDict()
         self._results: dict[bytes, ChainResult] = {}
@@ -89,8 +94,10 @@ class TrustStore:
             self._cache.move_to_end(key)
             return existing
         self._cache[key] = cert
-        while len(self._cache) > self.cache_size:
-            old, _ = self._cache.popitem(last=False)
+        self._cached_octets += len(cert.coer)
+        while len(self._cache) > self.cache_size or self._cached_octets > self.cache_octets:
+            old, evicted = self._cache.popitem(last=False)
+            self._cached_octets -= len(evicted.coer)
             self._results.pop(old, None)
         return cert
 
