@@ -6,6 +6,7 @@ the opaque SSP [PKI-010]."""
 from __future__ import annotations
 
 import copy
+import json
 from functools import cache
 
 import pytest
@@ -370,3 +371,36 @@ def test_an_opaque_ssp_is_not_within_a_bitmap_range():
     assert not grant.permits_ssp(0x4040, OpaqueSsp(b"\x01\xf9"))
     opaque_range = IssuePermission(psids={0x4040: ("opaque", (b"\x01\xf9",))})
     assert opaque_range.permits_ssp(0x4040, OpaqueSsp(b"\x01\xf9")) and not opaque_range.permits_ssp(0x4040, b"\x01\xf9")
+
+
+@pytest.mark.rule("SEC-001", "PKI-004", "SEC-030")
+def test_v2v_verify_gives_the_same_verdicts_and_rules(tmp_path, capsys):
+    """Through the command: a ``v2v pki init`` directory, frames signed with its
+    ticket, then re-encoded non-canonically and re-signed over what is sent."""
+    from conformance.cases.canonical import _frame
+    from v2vproto.cli import main
+    from v2vproto.security import load_credential
+
+    d = tmp_path / "pki"
+    assert main(["pki", "init", str(d), "--aircraft", "1", "--start", "2026-01-01T00:00:00Z"]) == 0
+    cred = load_credential(d, 1001)
+    gen = T0 + 86_400_000_000
+    good = sign_data(b"\x01\x02\x03", credential=cred, generation_time=gen, signer="certificate")
+    sf = parse_envelope(good)
+    tbs, cert = sf.tbs_octets, cred.certificate.coer
+    padded = bytes([cert[0] | 0x01]) + cert[1:]
+    frames = {
+        "canonical": (good, "ACCEPT", None),
+        "count 02 00 01": (_frame(cred, tbs, signer=b"\x81\x02\x00\x01" + cert), "REJECT", "SEC-001"),
+        "header padding": (_frame(cred, tbs[:7] + bytes([tbs[7] | 0x01]) + tbs[8:]), "REJECT", "SEC-001"),
+        "certificate padding": (_frame(cred, tbs, signer=b"\x81\x01\x01" + padded, signer_input=padded), "REJECT", "PKI-004"),
+    }
+    assert tbs[:4] == bytes.fromhex("40038003") and tbs[7] == 0x40  # ... <3 octets> | headerInfo's preamble
+    path = tmp_path / "frames.hex"
+    path.write_text("".join(f.hex() + "\n" for f, _, _ in frames.values()))
+    capsys.readouterr()
+    assert main(["verify", str(path), "--pki", str(d), "--json"]) == 1
+    records = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    for (name, (_, verdict, rule)), record in zip(frames.items(), records):
+        assert record["verdict"] == verdict, (name, record)
+        assert rule is None or record["rule"] == rule, (name, record)
