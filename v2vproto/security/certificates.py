@@ -93,7 +93,14 @@ class LazyPublicKey:
             raise InvalidSignature from None
         key.verify(signature, data, algorithm)
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (LazyPublicKey, self.point)  # copies and pickles carry the point, not the key
+
     def __getattr__(self, name: str) -> Any:
+        # the key's other methods (public_bytes, public_numbers, curve, ...);
+        # never for private or special names, so copy and pickle see no key
+        if name.startswith("_") or name == "point":
+            raise AttributeError(name)
         return getattr(self.load(), name)
 
 
