@@ -34,6 +34,8 @@ __all__ = ["Decoded", "FrameDecoder", "ns_to_iso", "station_config_for"]
 UNVERIFIED = "UNVERIFIED"
 ERROR = "ERROR"
 FOREIGN = "FOREIGN"
+#: One reference station per receiver, for at most this many receivers [DEC-040].
+MAX_RECEIVERS = 4096
 
 
 def ns_to_iso(ns: int) -> str:
@@ -151,6 +153,11 @@ class FrameDecoder:
         record["length"], record["link"] = len(sf.data), sf.link
         verdict = None
         if self._store is not None:
+            if sf.receiver not in self._stations and len(self._stations) >= MAX_RECEIVERS:
+                reason = f"more than {MAX_RECEIVERS} receivers in one input: receiver {sf.receiver} is not judged"
+                record.update(ok=False, error={"stage": "input", "path": "receiver", "reason": reason, "rule": "DEC-040"})
+                self._finish(d, None)
+                return d
             verdict = self._station(sf.receiver).receive(sf.data, now if now is not None else 0)
         self._decode_frame(d, sf.data)
         self._finish(d, verdict)

@@ -32,6 +32,10 @@ from .records import Decoded, ns_to_iso
 __all__ = ["Summary"]
 
 _TAKEN = ("ACCEPT", "DEGRADE", "UNVERIFIED")
+#: Per-sender rows for at most this many senders; frames of further senders
+#: are counted in one row (station null) and none of their beacons enters the
+#: PRR and information-age streams [DEC-040].
+MAX_SENDERS = 1 << 16
 
 
 @dataclass
@@ -71,9 +75,13 @@ class Summary:
             self.reasons[reason] += 1
         if d.kind:
             self.messages[d.kind] += 1
-        s = self._senders.get(d.station)
+        key = d.station
+        overflow = key not in self._senders and len(self._senders) >= MAX_SENDERS
+        if overflow:
+            key = None
+        s = self._senders.get(key)
         if s is None:
-            s = self._senders[d.station] = _Sender(link=LinkStats(self.deadline_ms))
+            s = self._senders[key] = _Sender(link=LinkStats(self.deadline_ms))
         s.frames += 1
         s.statuses[d.status] += 1
         if reason is not None:
@@ -93,7 +101,7 @@ class Summary:
             for link in links:
                 link.latency(sf.rx_ns, sf.tx_ns)
         # [DEC-022] the beacons the receiver took in
-        if d.kind == "beacon" and d.station is not None and d.status in _TAKEN and not self._from_future(d):
+        if d.kind == "beacon" and d.station is not None and not overflow and d.status in _TAKEN and not self._from_future(d):
             stream = (sf.receiver, d.station)
             seq = d.sequence or 0
             for link in links:

@@ -352,8 +352,13 @@ class _Corrupt(Exception):
     pass
 
 
+#: Warnings passed on one by one; past this many, only their number [DEC-040].
+MAX_WARNINGS = 100
+
+
 class _Status:
-    """How the walk ended, and what it skipped (with a warning each)."""
+    """How the walk ended, and what it skipped (with a warning each, the
+    first MAX_WARNINGS of them; then one line with how many more)."""
 
     __slots__ = ("end", "warn", "warnings")
 
@@ -366,7 +371,12 @@ class _Status:
         if self.warn is None:
             raise TraceError(message, rule="DEC-041")
         self.warnings += 1
-        self.warn(message)
+        if self.warnings <= MAX_WARNINGS:
+            self.warn(message)
+
+    def close(self) -> None:
+        if self.warn is not None and self.warnings > MAX_WARNINGS:
+            self.warn(f"... and {self.warnings - MAX_WARNINGS} more warning(s) like these")
 
 
 def _string(buf: bytes | memoryview, off: int, end: int) -> tuple[str, int]:
@@ -890,6 +900,7 @@ def scan_trace(
             raise
         except Exception as exc:  # anything a garbage record makes the parsing raise
             raise TraceError(f"{path}: corrupt MCAP ({type(exc).__name__}: {exc})") from None
+        status.close()
         if held is not None:
             pending_frames[(held[0], held[1])] = held[2:]
         for (rid, seq), (rx, tx, data) in sorted(pending_frames.items()):

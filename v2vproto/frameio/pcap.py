@@ -59,6 +59,8 @@ MAX_RECORD = 0xFFFF
 #: plus room for its comments: the metadata comment of an exported trace);
 #: a larger block is skipped and, if it is a packet, flagged [DEC-044].
 MAX_BLOCK = 4 << 20
+#: The most interfaces one pcapng section may describe [DEC-040].
+MAX_INTERFACES = 1 << 16
 
 _SHB, _IDB, _PB, _SPB, _ISB, _EPB = 0x0A0D0D0A, 1, 2, 3, 5, 6
 _BOM = 0x1A2B3C4D
@@ -395,6 +397,9 @@ class CaptureReader:
                 return
             body = body[:-4]
             if btype == _IDB:
+                if len(self._interfaces) >= MAX_INTERFACES:
+                    yield CaptureCorrupt(f"{self.name}: more than {MAX_INTERFACES} interfaces in one section (octet {start})", offset=start, records=self.records)
+                    return
                 self._interface(body)
             elif btype in (_EPB, _SPB, _PB):
                 yield self._packet(btype, body, start)
