@@ -1,7 +1,8 @@
 """Per-frame cost of reading a trace: the reader of a git revision (the
-baseline, default ``main``) against this checkout's, in the same run.
+baseline, default ``c049a4a``: main before the frameio package, whose
+``v2vproto/traces/mcap_io.py`` still held the version 1 reader and writer) against this checkout's, in the same run.
 
-    python tools/bench_trace_read.py [--baseline-ref main] [--aircraft 40] [--duration 20] [--passes 5]
+    python tools/bench_trace_read.py [--baseline-ref c049a4a] [--aircraft 40] [--duration 20] [--passes 5]
 
 It generates a trace with this checkout (format 2), rewrites it as a
 version 1 trace with the baseline's own TraceWriter, then times, best of
@@ -51,7 +52,7 @@ def _time(fn, passes: int) -> tuple[float, int]:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--baseline-ref", default="main")
+    ap.add_argument("--baseline-ref", default="c049a4a")
     ap.add_argument("--aircraft", type=int, default=40)
     ap.add_argument("--duration", type=float, default=20)
     ap.add_argument("--passes", type=int, default=5)
@@ -63,6 +64,8 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         old = _baseline_module(args.baseline_ref, tmp)
+        if getattr(old, "TRACE_FORMAT", None) != "v2v-trace/1" or not hasattr(old, "_LabelDecoder"):
+            raise SystemExit(f"{args.baseline_ref}: its v2vproto/traces/mcap_io.py is not the version 1 reader; name a commit before the frameio package")
         v2 = tmp / "t2.mcap"
         cfg = TraceConfig(scenario=ScenarioConfig(n_aircraft=args.aircraft, duration_s=args.duration, seed=1), faults=FaultConfig(rates={"mixed": 0.05}), receivers=2)
         generate_trace(cfg, v2)
