@@ -40,9 +40,15 @@ receiver), so the verdict and reason are the protocol's own; hex and raw
 frames have no receive time and are judged at --now (default: the clock).
 
 A frame that fails never stops the run: it is shown with its error and
-decoding goes on.  A capture cut short decodes up to the cut and says so.
+decoding goes on.  A capture or trace cut short decodes up to the cut and
+says so.  Another application's 1609.2 frame (a PSID not this protocol's:
+a BSM, a SPaT) is FOREIGN: shown with its envelope and counted apart,
+never an error.  Hostile files cost bounded memory (256 MiB) and time
+linear in their size; an MCAP chunk that fails its size or CRC check is
+skipped with a warning [DEC-040..DEC-044].
 The exit status is 0 when every shown frame decoded and none was rejected,
-1 when any failed (or the input was cut or corrupt), 2 for bad usage.
+1 when any failed (or the input was cut, corrupt, partly skipped or held no
+WSMP record), 2 for bad usage.
 """
 
 EPILOG = """\
@@ -84,18 +90,21 @@ unknown), spec/decoding.md [DEC-014]:
   verified      true when the station judged the frame
   verdict       {outcome, reason, rule, detail, authority, degradeCauses} or null
   error         {stage: input|link|envelope|payload, path, reason, rule} or null
+  foreign       another application's frame: {reason, rule, envelope: {psid,
+                generationTime, signer, payloadLength, payloadHex, ...}} or null
   label         the ground-truth label a trace or its export carries, or null
   envelope      the envelope's header, signer and signature (signed frames)
   value         the decoded tree (X.697 JER)
 
 --summary --json prints one object: frames, failed, verified, messages,
-verdicts {ACCEPT, DEGRADE, REJECT, UNVERIFIED, ERROR}, reasons, first/last
+foreign, verdicts {ACCEPT, DEGRADE, REJECT, UNVERIFIED, ERROR, FOREIGN},
+reasons, first/last
 rxTime, link {prrSequence, meanSenderPrr, latencyFrames, latencyMeanMs,
 latencyP50Ms, latencyP95Ms, latencyP99Ms, deadlineMs, deadlineMisses,
 deadlineMissRate, informationAgeMs} (the figures of 'v2v trace replay'), and
 senders [{station, frames, verdicts, reasons, firstRxTime, lastRxTime,
 prrSequence, latencyFrames, latencyP95Ms, deadlineMisses, informationAgeMs}],
-plus input {name, format, records, skipped, complete, problem}.
+plus input {name, format, records, skipped, complete, problem, warnings}.
 """
 
 _STATUSES = ("accept", "degrade", "reject", "unverified", "error", "foreign")
@@ -124,7 +133,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     f.add_argument("--sender", metavar="IDS", help="station IDs, comma-separated")
     f.add_argument("--message", metavar="TYPES", help="beacon, coordination")
     f.add_argument("--function", metavar="NAMES", help="coordination functions, e.g. yieldPass,priority")
-    f.add_argument("--verdict", metavar="LIST", help="accept, degrade, reject, unverified, error")
+    f.add_argument("--verdict", metavar="LIST", help="accept, degrade, reject, unverified, error, foreign")
     f.add_argument("--since", metavar="TIME", help="receive time from: ISO 8601, Unix seconds, or +S after the first frame")
     f.add_argument("--until", metavar="TIME", help="receive time up to (inclusive), same forms")
     p.set_defaults(func=run, format=None)
@@ -453,7 +462,7 @@ def _colour(line: str) -> str:
 def _error_line(d: Any) -> str:
     e = d.record["error"] or {}
     where = e.get("path") or d.record.get("type") or "frame"
-    if e.get("stage") == "link":
+    if e.get("stage") in ("link", "input"):
         return f"[bold red]frame {d.record['frame']}:[/] {escape(str(e.get('reason')))} \\[{e.get('rule')}]"
     return f"[bold red]frame {d.record['frame']}:[/] decode error at {escape(str(where))}: {escape(str(e.get('reason')))} \\[{e.get('rule')}]"
 
