@@ -176,3 +176,16 @@ def test_reader_errors_are_typed(tmp_path: Path) -> None:
     cut.write_bytes(b"\x89MCAP0\r\n" + os.urandom(64))
     with pytest.raises(TraceError, match="corrupt"):
         list(iter_trace(cut))
+
+
+@pytest.mark.rule("TRC-002", "DEC-040")
+def test_read_metadata_reads_what_the_mcap_library_reads(trace: Path) -> None:
+    meta, summary, stats = read_metadata(trace)
+    with trace.open("rb") as fh:
+        reader = make_reader(fh)
+        lib = {m.name: {k: json.loads(v) for k, v in m.metadata.items()} for m in reader.iter_metadata()}
+        st = reader.get_summary().statistics
+        channels = reader.get_summary().channels
+    assert meta == lib["v2v.trace"] and summary == lib["v2v.trace.summary"]
+    assert stats["messages"] == st.message_count and stats["chunks"] == st.chunk_count
+    assert stats["perChannel"] == {channels[c].topic: n for c, n in st.channel_message_counts.items()}

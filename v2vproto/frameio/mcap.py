@@ -633,12 +633,12 @@ def _summary(fh: IO[bytes], size: int) -> tuple[dict[str, str] | None, dict[str,
             if op == _OP_CHANNEL:
                 cid, topic, _enc = _channel_record(body, 0, len(body))
                 topics[cid] = topic
-            elif op == _OP_STATISTICS and len(body) >= 46:
+            elif op == _OP_STATISTICS and len(body) >= 42:
                 n, _schemas, channels, _att, _meta, chunks, t0, t1 = struct.unpack_from("<QHIIIIQQ", body)
                 st = {"messages": n, "channels": channels, "chunks": chunks, "startNs": t0, "endNs": t1}
-                if len(body) >= 50:
-                    (mlen,) = _U32.unpack_from(body, 46)
-                    off, end = 50, min(50 + mlen, len(body))
+                if len(body) >= 46:  # channel_message_counts: a map of u16 -> u64
+                    (mlen,) = _U32.unpack_from(body, 42)
+                    off, end = 46, min(46 + mlen, len(body))
                     while off + 10 <= end:
                         cid, cnt = struct.unpack_from("<HQ", body, off)
                         counts[cid] = cnt
