@@ -352,8 +352,13 @@ class _Corrupt(Exception):
     pass
 
 
+#: Warnings passed on one by one; past this many, only their number [DEC-040].
+MAX_WARNINGS = 100
+
+
 class _Status:
-    """How the walk ended, and what it skipped (with a warning each)."""
+    """How the walk ended, and what it skipped (with a warning each, the
+    first MAX_WARNINGS of them; then one line with how many more)."""
 
     __slots__ = ("end", "warn", "warnings")
 
@@ -366,7 +371,12 @@ class _Status:
         if self.warn is None:
             raise TraceError(message, rule="DEC-041")
         self.warnings += 1
-        self.warn(message)
+        if self.warnings <= MAX_WARNINGS:
+            self.warn(message)
+
+    def close(self) -> None:
+        if self.warn is not None and self.warnings > MAX_WARNINGS:
+            self.warn(f"... and {self.warnings - MAX_WARNINGS} more warning(s) like these")
 
 
 def _string(buf: bytes | memoryview, off: int, end: int) -> tuple[str, int]:
@@ -623,12 +633,12 @@ def _summary(fh: IO[bytes], size: int) -> tuple[dict[str, str] | None, dict[str,
             if op == _OP_CHANNEL:
                 cid, topic, _enc = _channel_record(body, 0, len(body))
                 topics[cid] = topic
-            elif op == _OP_STATISTICS and len(body) >= 46:
+            elif op == _OP_STATISTICS and len(body) >= 42:
                 n, _schemas, channels, _att, _meta, chunks, t0, t1 = struct.unpack_from("<QHIIIIQQ", body)
                 st = {"messages": n, "channels": channels, "chunks": chunks, "startNs": t0, "endNs": t1}
-                if len(body) >= 50:
-                    (mlen,) = _U32.unpack_from(body, 46)
-                    off, end = 50, min(50 + mlen, len(body))
+                if len(body) >= 46:  # channel_message_counts: a map of u16 -> u64
+                    (mlen,) = _U32.unpack_from(body, 42)
+                    off, end = 46, min(46 + mlen, len(body))
                     while off + 10 <= end:
                         cid, cnt = struct.unpack_from("<HQ", body, off)
                         counts[cid] = cnt
@@ -890,6 +900,7 @@ def scan_trace(
             raise
         except Exception as exc:  # anything a garbage record makes the parsing raise
             raise TraceError(f"{path}: corrupt MCAP ({type(exc).__name__}: {exc})") from None
+        status.close()
         if held is not None:
             pending_frames[(held[0], held[1])] = held[2:]
         for (rid, seq), (rx, tx, data) in sorted(pending_frames.items()):
