@@ -46,7 +46,7 @@ def _jobs(paths: Sequence[str], workers: int) -> list[tuple[str, int, int]]:
     return jobs
 
 
-def _one(job: tuple[str, int, int], authenticate: bool, deadline_ms: int) -> tuple[Any, float]:
+def _one(job: tuple[str, int, int], authenticate: bool, deadline_ms: int, verify_memo: bool = True) -> tuple[Any, float]:
     """One job: (its ReplayResult, the CPU seconds it took)."""
     import time
 
@@ -54,7 +54,7 @@ def _one(job: tuple[str, int, int], authenticate: bool, deadline_ms: int) -> tup
 
     path, k, n = job
     t0 = time.process_time()
-    result = replay_trace(path, authenticate=authenticate, deadline_ms=deadline_ms, partition=(k, n))
+    result = replay_trace(path, authenticate=authenticate, deadline_ms=deadline_ms, partition=(k, n), verify_memo=verify_memo)
     return result, time.process_time() - t0
 
 
@@ -65,10 +65,13 @@ def replay_parallel(
     authenticate: bool = True,
     deadline_ms: int = 250,
     cpu_seconds: list[float] | None = None,
+    verify_memo: bool = True,
 ) -> Any:
     """Replay ``paths`` over ``workers`` processes (default: all cores) and
     return the merged :class:`~v2vproto.traces.replay.ReplayResult`.
-    ``cpu_seconds``, when given, receives each job's CPU time, in job order."""
+    ``cpu_seconds``, when given, receives each job's CPU time, in job order.
+    ``verify_memo``: the stations of each job share signature results
+    (verify once per transmission within a job; identical verdicts)."""
     from ..traces.replay import ReplayResult
 
     paths = [str(p) for p in paths]
@@ -78,10 +81,10 @@ def replay_parallel(
     jobs = _jobs(paths, workers)
     total = ReplayResult(authenticate=authenticate, deadline_ms=deadline_ms)
     if workers == 1 or len(jobs) == 1:
-        results = [_one(job, authenticate, deadline_ms) for job in jobs]
+        results = [_one(job, authenticate, deadline_ms, verify_memo) for job in jobs]
     else:
         with ProcessPoolExecutor(max_workers=min(workers, len(jobs))) as ex:
-            futures = [ex.submit(_one, job, authenticate, deadline_ms) for job in jobs]
+            futures = [ex.submit(_one, job, authenticate, deadline_ms, verify_memo) for job in jobs]
             results = [f.result() for f in futures]
     for r, cpu in results:
         total.merge(r)

@@ -31,7 +31,7 @@ lifecycle table locally; a step the table forbids raises
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ..codec import DecodeError, encode_pdu, decode_pdu
 from ..reasons import Outcome, Reason
@@ -64,6 +64,9 @@ from .verdict import (
     TxKey,
     Verdict,
 )
+
+if TYPE_CHECKING:
+    from ..perf.verify_memo import VerifyMemo
 
 __all__ = ["LocalProtocolError", "ReferenceStation"]
 
@@ -112,6 +115,8 @@ class ReferenceStation:
         config: StationConfig = DEFAULT_CONFIG,
         trust_store: TrustStore | None = None,
         credential: Credential | None = None,
+        *,
+        verify_memo: VerifyMemo | None = None,
     ) -> None:
         if config.authenticate and trust_store is None:
             raise ValueError("an authenticating station needs a trust store (or StationConfig(authenticate=False))")
@@ -134,8 +139,12 @@ class ReferenceStation:
         self._future_tolerance = us.future_tolerance
         self._max_age = {"beacon": us.max_age_beacon, "coordination": us.max_age_coordination}
         self._pending: list[Event] = []
-        #: signature verifications performed (for the cost rule [RCV-006])
+        #: signature verifications performed (for the cost rule [RCV-006]); a
+        #: result shared through ``verify_memo`` counts as this station's own
         self.verify_count = 0
+        #: optional: signature results shared with the other receivers of a
+        #: replay (v2vproto.perf.verify_memo); None (the oracle) verifies itself
+        self.verify_memo = verify_memo
         # send side
         self._beacon_seq = 0
         self._coord_seq = 0
@@ -465,7 +474,10 @@ class ReferenceStation:
         if self.config.psid not in cert.psid_ssps:
             raise _Reject(Reason.UNAUTHORIZED_PSID, "TRU-004", "the certificate does not grant the PSID")
         self.verify_count += 1
-        if not verify_signature(sf, cert.public_key, cert.coer, signer_cert_hash=cert.sha256):
+        memo = self.verify_memo
+        if not (
+            verify_signature(sf, cert.public_key, cert.coer, signer_cert_hash=cert.sha256) if memo is None else memo.verify(sf, cert)
+        ):
             raise _Reject(Reason.CRYPTO_VERIFICATION_FAILURE, "TRU-005", "signature does not verify")
         return cert
 

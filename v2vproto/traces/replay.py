@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ..linkstats import DEFAULT_DEADLINE_MS, LinkStats, LinkTotals
+from ..perf.verify_memo import VerifyMemo
 from ..reasons import Outcome, Reason
 from ..security import TrustStore
 from ..security.pki import build_pki
@@ -67,6 +68,11 @@ class ReplayResult:
     truth_in_range: int = 0
     truth_delivered: int = 0
     traces: int = 0
+    #: signature verifies the stations counted (each its own), and of them
+    #: the ones computed (the rest were shared through the replay's verify
+    #: memo: verify once per transmission)
+    verifies: int = 0
+    verifies_computed: int = 0
 
     def __post_init__(self) -> None:
         self.link.deadline_ms = self.deadline_ms
@@ -79,7 +85,7 @@ class ReplayResult:
             raise ValueError("cannot merge replays with different authentication or deadline")
         for name in (
             "frames", "invalid", "invalid_rejected", "bad_accepts", "genuine", "genuine_rejected",
-            "truth_in_range", "truth_delivered", "traces",
+            "truth_in_range", "truth_delivered", "traces", "verifies", "verifies_computed",
         ):  # fmt: skip
             setattr(self, name, getattr(self, name) + getattr(other, name))
         for name in ("by_outcome", "by_reason", "expected_match", "expected_total", "bad_accepts_by_label"):
@@ -147,6 +153,8 @@ class ReplayResult:
             "expectedMatch": sum(self.expected_match.values()),
             "expectedTotal": sum(self.expected_total.values()),
             "link": {"prr": r(self.prr), **self.link.figures()},
+            "verifies": self.verifies,
+            "verifiesComputed": self.verifies_computed,
             **({"warnings": list(self.warnings)} if self.warnings else {}),
         }
 
@@ -219,6 +227,7 @@ def replay_trace(
     progress: Callable[[int, int], None] | None = None,
     partition: tuple[int, int] = (0, 1),
     station_overrides: dict[str, Any] | None = None,
+    verify_memo: VerifyMemo | bool = True,
 ) -> ReplayResult:
     """Run the reference station over the trace at ``path`` (see the module
     docstring).  ``progress(frames_done, frames_total)`` is called now and then;
@@ -229,7 +238,12 @@ def replay_trace(
     (receivers are independent stations), so n workers can share one trace;
     the trace-level counts (``traces``, ground-truth PRR) go to partition 0,
     and merging the n results gives the whole replay
-    (:func:`v2vproto.perf.parallel.replay_parallel`)."""
+    (:func:`v2vproto.perf.parallel.replay_parallel`).
+
+    ``verify_memo``: the stations of this replay share signature results
+    (:class:`~v2vproto.perf.verify_memo.VerifyMemo`; verify once per
+    transmission, identical verdicts); True (the default) makes one with the
+    default bounds, False verifies at every station, or pass a memo."""
     from ..station import ReferenceStation
 
     meta, summary, stats = read_metadata(path)
@@ -243,7 +257,11 @@ def replay_trace(
     if not (parts >= 1 and 0 <= part < parts):
         raise ValueError(f"bad partition {partition!r}")
     mine = set(sorted(receivers)[part::parts])
-    stations = {rid: ReferenceStation(config, store) for rid in receivers if rid in mine}
+    memo: VerifyMemo | None = None
+    if authenticate and verify_memo is not False:
+        memo = VerifyMemo() if verify_memo is True else verify_memo
+    misses0 = memo.misses if memo is not None else 0
+    stations = {rid: ReferenceStation(config, store, verify_memo=memo) for rid in receivers if rid in mine}
     others = set(receivers) - mine
     leaps = int(meta["timeBase"]["leapSeconds"])
     total = sum(n for topic, n in stats.get("perChannel", {}).items() if topic.endswith("/frames"))
@@ -289,6 +307,8 @@ def replay_trace(
         if progress is not None and frames % 2000 == 0:
             progress(frames, total)
     res.frames = frames
+    res.verifies = sum(st.verify_count for st in stations.values())
+    res.verifies_computed = res.verifies if memo is None else memo.misses - misses0
     _add_counts(res, counts, labels, outcomes)
     res.link = link.totals()
     truth = ground_truth(summary) if part == 0 else None
