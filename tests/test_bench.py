@@ -81,3 +81,33 @@ def test_the_multicore_figure_replays_identically():
     assert mc["identical"] is True
     assert mc["frames"] > 0 and mc["wallSeconds1"] > 0 and mc[f"wallSeconds{n}"] > 0
     assert len(mc[f"cpuSecondsPerWorker{n}"]) >= 1 and mc["speedupCpuBound"] > 0
+
+
+def test_the_json_records_the_machine_the_ratios_were_measured_on(doc):
+    # #17 item 3: CPU model, cores, versions, load average, OpenSSL verify rate
+    import platform
+    import shutil
+    import subprocess
+
+    import cryptography
+
+    env = doc["environment"]
+    assert isinstance(env["cpuModel"], str) and env["cpuModel"]
+    assert env["cpuCount"] >= 1 and 1 <= env["usableCores"] <= env["cpuCount"]
+    assert env["python"] == platform.python_version()
+    assert env["cryptography"] == cryptography.__version__
+    assert env["openssl"] and env["openssl"].startswith(("OpenSSL", "LibreSSL", "BoringSSL"))
+    assert env["opensslVerifyPerSecond"] == pytest.approx(doc["verifyLimitPerSecond"], rel=1e-6)
+    for key in ("loadAverage", "loadAverageEnd"):
+        assert env[key] is None or (len(env[key]) == 3 and all(x >= 0 for x in env[key]))
+    if shutil.which("lscpu"):
+        got = subprocess.run(["lscpu"], capture_output=True, text=True, env={"LC_ALL": "C", "PATH": "/usr/bin:/bin"})
+        names = [line.split(":", 1)[1].strip() for line in got.stdout.splitlines() if line.startswith("Model name:")]
+        if names:
+            assert env["cpuModel"] == names[0]
+
+
+def test_the_verify_rate_is_a_rate():
+    from v2vproto.perf.machine import verify_rate
+
+    assert verify_rate(0.05) > 0

@@ -174,3 +174,27 @@ def test_the_oracle_does_not_share(trust_store: Any, frames: Any) -> None:
     assert ReferenceStation(StationConfig(), trust_store).verify_memo is None
     oracle = ReferenceIut().make_station(StationConfig(), trust_store, frames.credential(1001))
     assert oracle.verify_memo is None
+
+
+@pytest.mark.rule("TRC-067")
+def test_trace_replay_cli_gives_the_same_figures_with_and_without_sharing(tmp_path: Any, capsys: Any) -> None:
+    import json
+
+    from v2vproto.cli import main
+
+    path = tmp_path / "m.mcap"
+    generate_trace(
+        TraceConfig(scenario=ScenarioConfig(n_aircraft=6, density=150.0, duration_s=1.0, seed=4), faults=FaultConfig(rates={"mixed": 0.5}), receivers=6),
+        path,
+    )
+    docs = []
+    for extra in ([], ["--no-verify-memo"]):
+        assert main(["trace", "replay", str(path), "--workers", "1", "--json", *extra]) == 0
+        docs.append(json.loads(capsys.readouterr().out))
+    shared, plain = docs
+    assert plain["verifiesComputed"] == plain["verifies"] > shared["verifiesComputed"] > 0
+    shared.pop("verifiesComputed")
+    plain.pop("verifiesComputed")
+    assert shared == plain
+    assert main(["trace", "replay", str(path), "--workers", "1"]) == 0
+    assert "signature verifies" in capsys.readouterr().out

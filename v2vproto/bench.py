@@ -40,6 +40,8 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
+from .perf.machine import load_average, machine_info
+
 __all__ = ["BenchResult", "Row", "SCHEMA", "TARGETS", "run_bench"]
 
 #: JSON schema identifier of :meth:`BenchResult.to_dict`.
@@ -499,7 +501,11 @@ def run_bench(
     core, affinity = _pin_one_core()
     min_s = 0.3 if quick else 2.0
     n = 200 if quick else 1000
+    # the machine the ratios were measured on (#17 item 3): CPU model, cores,
+    # Python / cryptography / OpenSSL versions, load average at the start
+    # and at the end, and the OpenSSL verify rate every ratio is taken against
     env = {
+        **machine_info(),
         "python": platform.python_version(),
         "implementation": platform.python_implementation(),
         "machine": platform.machine(),
@@ -507,12 +513,12 @@ def run_bench(
         "pinnedCore": core,
         "cryptography": crypto_version,
         "quick": quick,
-        "loadAverage": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
         "clock": "process CPU time (time.process_time), best pass",
     }
     say("verify limit")
     per, ops = _verify_limit(min_s)
     limit = 1 / per
+    env["opensslVerifyPerSecond"] = round(limit, 1)
     rows = [Row("crypto.verify", "limit", limit, per * 1e6, ops, ratio=1.0, note="bare ECDSA P-256 verify (cryptography)")]
     say("preparing frames")
     fx = _Fixture(10)
@@ -533,6 +539,7 @@ def run_bench(
         say(f"scaling ({len(pts)} points)")
         result.scaling = _scaling(pts, pool=512)
     result.seconds = time.perf_counter() - t_start
+    env["loadAverageEnd"] = load_average()
     return result
 
 

@@ -21,6 +21,9 @@ unknown-signer, malformed), which must cost no verify [RCV-006]; the envelope
 parse, the payload peek and the UPER codec (generated fast path and asn1tools).
 
 Targets (issue 9): valid frames >= 0.6 x the limit, every early reject >= 5 x.
+The JSON's "environment" records what the ratios were measured on: the CPU
+model, cores, Python, cryptography and OpenSSL versions, the OpenSSL verify
+rate and the load average at the start and the end.
 --scaling adds 10/100/1000 neighbours and 10^4..10^6-frame streams, each in a
 fresh process (time per frame, peak RSS); it takes minutes.
 """
@@ -98,7 +101,12 @@ def render(doc: dict) -> None:
                       f"{p['usPerFrameLastTenth']:.1f}", f"{p['peakRssMiB']:.1f}", f"{p['rssGrowthMiB']:.1f}",
                       f"replay {mem['replay_entries']}, nbr {mem['neighbors']}")
         out.print(s)
-    out.print(f"[dim]{doc['seconds']:.1f} s, load average {doc['environment'].get('loadAverage')}[/]")
+    env = doc["environment"]
+    out.print(
+        f"[dim]{doc['seconds']:.1f} s on {env.get('cpuModel')} ({env.get('cpuCount')} cores), Python {env.get('python')}, "
+        f"cryptography {env.get('cryptography')}, {env.get('openssl')}; load average {env.get('loadAverage')} at the start, "
+        f"{env.get('loadAverageEnd')} at the end[/]"
+    )
 
 
 def run(args: argparse.Namespace) -> int:

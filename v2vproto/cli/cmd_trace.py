@@ -62,6 +62,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     r.add_argument("--no-auth", action="store_true", help="the ablation: disable authentication (ABL-001)")
     r.add_argument("--deadline-ms", type=int, default=250, help="deadline for the deadline-miss rate (default 250)")
     r.add_argument("--workers", type=int, default=0, help="processes over receiver partitions; 0 = all cores (default), 1 = serial")
+    r.add_argument(
+        "--no-verify-memo", action="store_true",
+        help="every receiver verifies each signature itself (default: the receivers of one transmitted frame share "
+        "one verify result, keyed by certificate, signed octets and signature: identical verdicts, TRC-067)",
+    )
     r.add_argument("--json", action="store_true")
     r.set_defaults(func=run_replay)
 
@@ -274,11 +279,13 @@ def _model_changes(link: dict[str, Any]) -> str:
 # -- replay -----------------------------------------------------------------------
 
 
-def _replay(path: str, authenticate: bool, deadline_ms: int = 250) -> Any:
+def _replay(path: str, authenticate: bool, deadline_ms: int = 250, verify_memo: bool = True) -> Any:
     from ..traces.replay import replay_trace
 
     with _translate(), _progress("replaying" + ("" if authenticate else " (no auth)"), None) as bar:
-        return replay_trace(path, authenticate=authenticate, deadline_ms=deadline_ms, progress=lambda d, t: bar(d, t))
+        return replay_trace(
+            path, authenticate=authenticate, deadline_ms=deadline_ms, progress=lambda d, t: bar(d, t), verify_memo=verify_memo
+        )
 
 
 def run_replay(args: argparse.Namespace) -> int:
@@ -288,12 +295,15 @@ def run_replay(args: argparse.Namespace) -> int:
 
     workers = args.workers or default_workers()
     if workers == 1:
-        result = _replay(args.trace, not args.no_auth, args.deadline_ms)
+        result = _replay(args.trace, not args.no_auth, args.deadline_ms, not args.no_verify_memo)
     else:
         from ..perf import replay_parallel
 
         with _translate(), err.status(f"replaying on {workers} processes" + ("" if not args.no_auth else " (no auth)")):
-            result = replay_parallel([args.trace], workers=workers, authenticate=not args.no_auth, deadline_ms=args.deadline_ms)
+            result = replay_parallel(
+                [args.trace], workers=workers, authenticate=not args.no_auth, deadline_ms=args.deadline_ms,
+                verify_memo=not args.no_verify_memo,
+            )
     doc = result.to_dict()
     doc["trace"] = args.trace
     # chunks that failed their checks were skipped: the figures miss their frames [DEC-041]
@@ -314,6 +324,9 @@ def run_replay(args: argparse.Namespace) -> int:
     out.print(f"invalid messages rejected  {doc['invalidRejected']} / {doc['invalid']}")
     out.print(f"bad accepts                {doc['badAccepts']}" + (f"  ({', '.join(f'{k} {v}' for k, v in doc['badAcceptsByLabel'].items())})" if doc["badAccepts"] else ""))
     out.print(f"genuine rejected           {doc['genuineRejected']} / {doc['genuine']}")
+    if result.authenticate:
+        out.print(f"signature verifies         {doc['verifies']} counted by the stations, {doc['verifiesComputed']} computed"
+                  + ("" if args.no_verify_memo else " (one per transmission and receiver partition: TRC-067)"))
 
     def fmt(v: Any, unit: str = "") -> str:
         return "n/a" if v is None else f"{v}{unit}"
