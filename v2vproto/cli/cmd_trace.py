@@ -35,8 +35,27 @@ examples:
   v2v trace replay t.mcap                 the reference station over the trace
   v2v trace replay t.mcap --no-auth       the ablation: authentication disabled
   v2v trace export t.mcap -o t.pcapng     WSMP over Ethernet, labels as comments
+  v2v trace export t.mcap --format foxglove -o t-foxglove.mcap
+                                          for Foxglove: Map, 3D and Log panels
   v2v trace import t.pcapng -o t2.mcap
   v2v trace integrity                     the paper's integrity comparison
+"""
+
+EXPORT_DESCRIPTION = """\
+Export a trace to pcap or pcapng (WSMP over Ethernet; in pcapng the labels and
+the trace metadata ride as packet comments, so 'v2v trace import' reads it
+back), or, with --format foxglove or an .mcap output, to an MCAP with
+Foxglove's well-known schemas (spec/traces.md TRC-080):
+  /v2v/aircraft/<id>/fix  foxglove.LocationFix     positions (Map panel)
+  /v2v/scene              foxglove.SceneUpdate     aircraft, intent waypoints,
+                                                   hazard zones (3D panel)
+  /tf                     foxglove.FrameTransform  map -> aircraft/<id>
+  /v2v/verdicts           foxglove.Log             the reference station's
+                                                   verdict of every frame at
+                                                   every receiver (Log panel)
+Positions, intents and zones come only from frames the station accepted, once
+per transmission. In Foxglove: Open local file, then add the Map, 3D and Log
+panels (3D: display frame 'map').
 """
 
 
@@ -70,10 +89,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     r.add_argument("--json", action="store_true")
     r.set_defaults(func=run_replay)
 
-    e = tsub.add_parser("export", help="export a trace to pcap / pcapng (WSMP over Ethernet)")
+    e = tsub.add_parser(
+        "export",
+        help="export a trace to pcap / pcapng (WSMP over Ethernet) or to an MCAP for Foxglove",
+        description=EXPORT_DESCRIPTION,
+        epilog="examples:\n"
+        "  v2v trace export t.mcap -o t.pcapng                       WSMP over Ethernet, labels as comments\n"
+        "  v2v trace export t.mcap --format foxglove -o t-foxglove.mcap   for Foxglove (Map, 3D, Log panels)\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     e.add_argument("trace", help="MCAP trace")
-    e.add_argument("-o", "--output", required=True, help="output .pcapng (labels as comments) or .pcap")
-    e.add_argument("--format", choices=("pcap", "pcapng"), help="default: from the suffix")
+    e.add_argument("-o", "--output", required=True, help="output .pcapng (labels as comments), .pcap, or .mcap (Foxglove)")
+    e.add_argument("--format", choices=("pcap", "pcapng", "foxglove"), help="default: from the suffix (.mcap: foxglove)")
     e.add_argument("--force", action="store_true")
     e.add_argument("--json", action="store_true")
     e.set_defaults(func=run_export)
@@ -347,6 +374,8 @@ def run_export(args: argparse.Namespace) -> int:
 
     with _translate():
         read_metadata(args.trace)
+    if args.format == "foxglove" or (args.format is None and Path(args.output).suffix.lower() == ".mcap"):
+        return _export_foxglove(args)
     _check_output(args.output, args.force)
     with _removed_on_failure(args.output), _translate():
         n = export_capture(args.trace, args.output, format=args.format)
@@ -354,6 +383,28 @@ def run_export(args: argparse.Namespace) -> int:
         emit_json({"trace": args.trace, "output": args.output, "frames": n})
     else:
         out.print(f"wrote {escape(args.output)}: {n} frames")
+    return int(ExitCode.OK)
+
+
+def _export_foxglove(args: argparse.Namespace) -> int:
+    from ..foxglove import FoxgloveError, export_trace
+
+    if args.output == "-":
+        raise CliError("a Foxglove export is written to a file, not standard output")
+    if Path(args.output).resolve() == Path(args.trace).resolve():
+        raise CliError(f"{args.output}: is the input trace")
+    with _translate(), _progress("exporting", None) as bar:
+        try:
+            got = export_trace(args.trace, args.output, force=args.force, progress=lambda n: bar(n, None))
+        except FoxgloveError as exc:
+            raise CliError(str(exc)) from None
+    if args.json:
+        emit_json({"trace": args.trace, "output": args.output, "format": "foxglove", **got})
+    else:
+        out.print(
+            f"wrote {escape(args.output)}: {got['frames']} frames at {len(got['receivers'])} receivers, "
+            f"{got['shown']} transmissions shown, {got['messages']} Foxglove messages"
+        )
     return int(ExitCode.OK)
 
 
