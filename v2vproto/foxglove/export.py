@@ -33,8 +33,16 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import IO, Any
 
+from mcap.writer import CompressionType, Writer
+
 from ..codec import DecodeError, decode_pdu
+from ..frameio.mcap import time64_to_unix_ns, unix_ns_to_time64
+from ..frameio.metadata import station_config_for
+from ..perf.verify_memo import VerifyMemo
 from ..security.envelope import EnvelopeError, parse_envelope
+from ..station import ReferenceStation
+from ..traces import iter_trace, read_metadata
+from ..traces.replay import trust_store_for
 from .messages import (
     Origin,
     aircraft_entity,
@@ -90,8 +98,6 @@ class FoxgloveWriter:
     ``force``); ``abort()`` (or an exception in a ``with`` block) removes it."""
 
     def __init__(self, output: str | os.PathLike[str], *, force: bool = False) -> None:
-        from mcap.writer import CompressionType, Writer
-
         self.output = Path(output)
         self.force = force
         if self.output.is_dir():
@@ -329,13 +335,6 @@ def export_trace(
     """Replay ``trace`` through the reference station (one per receiver, as
     ``v2v trace replay`` does, [TRC-060]) and write the Foxglove MCAP
     ``output``.  Returns counts: frames, transmissions shown, messages."""
-    from ..decoding.records import station_config_for
-    from ..perf.verify_memo import VerifyMemo
-    from ..station import ReferenceStation
-    from ..traces import iter_trace, read_metadata
-    from ..traces.mcap_io import time64_to_unix_ns, unix_ns_to_time64
-    from ..traces.replay import trust_store_for
-
     meta, _summary, _stats = read_metadata(trace)
     leaps = int(meta["timeBase"]["leapSeconds"])
     store = trust_store_for(meta)
