@@ -515,7 +515,7 @@ def _faults() -> dict[str, Fault]:
             "expires a neighbour after 500 ms of silence, as if every sender beaconed at 10 Hz",
             ("CNG-040", "BEL-002"),
             _TenHzExpiryIut,
-            ("CNG-040-a",),
+            ("CNG-040-a", "BEL-002-a"),
         ),
     ]
     return {f.name: f for f in items}

@@ -83,11 +83,12 @@ def message_priority(kind: str, body: dict[str, Any]) -> int:
     return _LIFECYCLE_CLASS.get(body.get("lifecycle", "propose"), 4)
 
 
-def _classify(frame: bytes) -> tuple[int, tuple[int, int] | None, int]:
+def _classify(frame: bytes) -> tuple[int, tuple[int, int] | None, int, int]:
     """(priority class, transaction key or None, the last Time64 at which its
-    content is valid) of a signed frame."""
+    content is valid, its envelope generation time) of a signed frame."""
     try:
-        kind, body = decode_pdu(parse_envelope(frame).payload)
+        sf = parse_envelope(frame)
+        kind, body = decode_pdu(sf.payload)
     except (EnvelopeError, DecodeError) as exc:
         raise ValueError(f"frame does not parse: {exc}") from None
     if kind == "beacon":
@@ -96,7 +97,7 @@ def _classify(frame: bytes) -> tuple[int, tuple[int, int] | None, int]:
     else:
         key = (body["initiator"], body["transactionId"])
         valid_until = body["validity"]["notAfter"] * _MS + _MS - 1  # inclusive in ms
-    return message_priority(kind, body), key, valid_until
+    return message_priority(kind, body), key, valid_until, sf.generation_time
 
 
 def frame_priority(frame: bytes) -> int:
@@ -258,14 +259,15 @@ class SendScheduler:
         return len(self._queue)
 
     def enqueue(self, frame: bytes, now: int, *, priority: int | None = None, generation_time: int | None = None) -> int:
-        """Hold ``frame`` for sending; returns its priority class.  It may go
-        on air until its generation time plus ``max_queue_delay_ms``, and not
-        after its own validity [CNG-032]."""
-        own, tx, valid_until = _classify(frame)
+        """Hold ``frame`` (queued at ``now``) for sending; returns its priority
+        class.  It may go on air until its generation time (the envelope's,
+        unless ``generation_time`` is given) plus ``max_queue_delay_ms``, and
+        not after its own validity [CNG-032]."""
+        own, tx, valid_until, generated = _classify(frame)
         p = own if priority is None else priority
         if p not in PRIORITY_CLASSES:
             raise ValueError(f"priority must be one of {PRIORITY_CLASSES}, got {p!r}")
-        gen = now if generation_time is None else generation_time
+        gen = generated if generation_time is None else generation_time
         latest = min(gen + self.config.max_queue_delay_ms * _MS, valid_until)
         if tx is not None:  # CNG-031: an earlier step of the transaction goes first, raised to this class
             for q in self._queue:
