@@ -28,6 +28,11 @@ DENSITY_PLOTS = (
     ("prr", "packet reception ratio", "prr_vs_density.png"),
     ("latency_p95_ms", "latency p95 (ms)", "latency_p95_vs_density.png"),
     ("deadline_miss_rate", "deadline-miss rate", "deadline_miss_vs_density.png"),
+    # the congestion task's paired differences, prioritisation on - off (spec/congestion.md)
+    ("d_p95_coord_ms", "coordination latency p95, on - off (ms)", "congestion_p95_coord_vs_density.png"),
+    ("d_miss_coord", "coordination deadline misses, on - off", "congestion_miss_coord_vs_density.png"),
+    ("d_age_mean_ms", "beacon information age, on - off (ms)", "congestion_age_vs_density.png"),
+    ("d_prr", "PRR, on - off", "congestion_prr_vs_density.png"),
 )
 #: (column, axis label) of the per-fault-class bars.
 FAULT_METRICS = (("rejected", "rejections per run"), ("bad_accepts", "bad accepts per run"))

@@ -16,9 +16,11 @@ DESCRIPTION = """\
 A campaign is a TOML file naming a grid (scenario families x densities x
 impairment classes x fault mixes x authentication on/off x seeds) and the task
 run on each of its cells: 'replay' (generate a trace for the cell and replay
-it through the reference station) or 'conformance' (run the conformance suite
-against an IUT command).  See spec/campaigns.md, and `v2v campaign example`
-for ready-made files.
+it through the reference station), 'conformance' (run the conformance suite
+against an IUT command) or 'congestion' (generate the cell's scenario with
+congestion-aware prioritisation off and on, spec/congestion.md, and give both
+arms' figures and their paired differences d_*).  See spec/campaigns.md, and
+`v2v campaign example` for ready-made files.
 
   run     run the cells not yet in the results table, appending one CSV row
           per run as it finishes [CMP-003]; run it again to resume after an
