@@ -492,9 +492,9 @@ def _faults() -> dict[str, Fault]:
         Fault(
             "no-prioritisation",
             "one send queue without classes: first in, first out, every frame under the beacon class's budget",
-            ("CNG-001", "CNG-002", "CNG-030"),
+            ("CNG-001", "CNG-002", "CNG-030", "CNG-033"),
             _scheduler_iut(_OneQueueScheduler, "no-prioritisation"),
-            ("CNG-030-a", "CNG-030-b", "CNG-031-a", "CNG-012-a", "CNG-002-a"),
+            ("CNG-030-a", "CNG-030-b", "CNG-031-a", "CNG-012-a", "CNG-002-a", "CNG-033-a"),
         ),
         Fault(
             "beacons-never-adapted",
@@ -506,9 +506,9 @@ def _faults() -> dict[str, Fault]:
         Fault(
             "late-sends",
             "sends queued frames however long they waited, past their queue delay",
-            ("CNG-032",),
+            ("CNG-032", "CNG-022"),
             _scheduler_iut(_LateScheduler, "late-sends"),
-            ("CNG-032-a",),
+            ("CNG-032-a", "CNG-022-a"),
         ),
         Fault(
             "neighbor-expiry-10hz",

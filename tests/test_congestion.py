@@ -209,7 +209,7 @@ def test_the_reference_and_the_example_adapter_pass_the_congestion_cases(tmp_pat
         proc = v2v("conformance", "run", "--iut", iut, "-k", "congestion", "--json", str(tmp_path / f"r{i}.json"))
         assert proc.returncode == 0, proc.stdout[-2000:]
         results = json.loads((tmp_path / f"r{i}.json").read_text())["results"]
-        assert len(results) == 13 and {r["verdict"] for r in results} == {"PASS"}
+        assert len(results) == 15 and {r["verdict"] for r in results} == {"PASS"}
 
 
 @pytest.mark.rule("IUT-011")

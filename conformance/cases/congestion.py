@@ -244,6 +244,33 @@ def congestion_family(env: Environment) -> Iterator[Case]:
         TXQ,
     )
 
+    yield _case(
+        "CNG-022-a",
+        F,
+        ("CNG-022", "CNG-032"),
+        "a queued beacon that missed its queue delay is dropped; the next beacon goes with fresh content",
+        [
+            beacon(t, "a beacon, queued", "preamble", QUEUED, cbr=0.2, queue=True, expectFrames=0),
+            transmit(t + 150 * MS, "the first opportunity, 150 ms on: nothing fresh to send"),
+            beacon(t + 150 * MS, "the next beacon, queued", "preamble", QUEUED, queue=True, expectFrames=0),
+            transmit(t + 151 * MS, "the fresh beacon goes"),
+        ],
+        TXB,
+    )
+    yield _case(
+        "CNG-033-a",
+        F,
+        ("CNG-033", "CNG-030"),
+        "the send queue holds 256 frames: the newest of the lowest class queued is dropped to make room",
+        [propose(t + i * 10, f"PROPOSE {i}, queued", **({"cbr": 0.2} if i == 0 else {})) for i in range(255)]
+        + [
+            beacon(t + 3 * MS, "a routine beacon, queued (the 256th frame)", "preamble", QUEUED, queue=True, expectFrames=0),
+            propose(t + 4 * MS, "a contingency PROPOSE, queued (the 257th)", function="contingency"),
+            transmit(t + 5 * MS, "the contingency and the 255 PROPOSEs; the beacon was dropped"),
+        ],
+        TXQ,
+    )
+
     # -- beacon interval adaptation --------------------------------------------------------------
     def state_at(t_: int) -> dict[str, Any]:
         return _own_state(env, t_)
