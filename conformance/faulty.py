@@ -25,6 +25,7 @@ from v2vproto.security.envelope import EnvelopeError, Location, SignatureValue, 
 from v2vproto.security.errors import SecurityError
 from v2vproto.security.ssp import ALL_FUNCTIONS, make_ssp
 from v2vproto.station import ReferenceStation, Role, SendScheduler
+from v2vproto.station.hazard import HazardTable
 from v2vproto.station.replay import ReplayCache
 from v2vproto.station.sequence import SequenceTracker
 from v2vproto.station.station import _Reject
@@ -307,6 +308,31 @@ class LenientCoerStation(ReferenceStation):
         return _lenient_parse(frame)
 
 
+class _StaleRelayHazards(HazardTable):
+    def superseded(self, held: Any, origin_time: int) -> str | None:
+        return None  # FAULT: duplicates and older revisions are taken [HAZ-009], [HAZ-010]
+
+    def origin_too_old(self, origin_time: int, now: int) -> bool:
+        return False  # FAULT: an origin of any age is taken [HAZ-008]
+
+
+class StaleRelayStation(ReferenceStation):
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._hazards = _StaleRelayHazards()
+
+
+class _UncheckedOriginHazards(HazardTable):
+    def origin_permitted(self, ssp: bytes | None, function: str) -> bool:
+        return True  # FAULT: the originator's SSP is not read [HAZ-006]
+
+
+class UncheckedOriginStation(ReferenceStation):
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._hazards = _UncheckedOriginHazards()
+
+
 # -- transmit side ------------------------------------------------------------------
 
 
@@ -404,7 +430,7 @@ def _faults() -> dict[str, Fault]:
             ("RLV-002", "DEG-001"),
             _StaleAsFreshIut,
             # GEN-003-a, RCV-001-a: still rejected, for another reason (NON-STRICT)
-            ("RLV-002-a", "RLV-002-b", "RLV-002-c", "RLV-002-d", "RLV-002-e", "RCV-010-a", "DEG-001-a", "SEQ-004-a"),
+            ("RLV-002-a", "RLV-002-b", "RLV-002-c", "RLV-002-d", "RLV-002-e", "RCV-010-a", "DEG-001-a", "SEQ-004-a", "HAZ-011-b"),
         ),
         Fault(
             "commitments-never-expire",
@@ -436,14 +462,16 @@ def _faults() -> dict[str, Fault]:
             # preamble is accepted (INCONCLUSIVE)
             ("TRU-005-a", "TRU-005-b", "TRU-005-c", "TRU-005-d", "DEG-007-a", "PKI-023-a")
             # the scenario traces' forged spoofs, tampered and refreshed replays
-            + ("TRC-042-a", "TRC-042-b", "TRC-042-c", "TRC-042-d", "TRC-042-g", "TRC-042-h"),
+            + ("TRC-042-a", "TRC-042-b", "TRC-042-c", "TRC-042-d", "TRC-042-g", "TRC-042-h")
+            # a relayed hazard's forged origin [HAZ-005]
+            + ("HAZ-005-a",),
         ),
         Fault(
             "ssp-ignored",
             "reads every SSP as granting every coordination function",
             ("TRU-007", "PKI-011", "PKI-012"),
             _station_iut(SspIgnoredStation, "ssp-ignored"),
-            ("TRU-007-a", "TRU-007-c", "TRU-007-d", "PKI-012-a", "PKI-012-b", "TRC-042-a", "TRC-042-b", "TRC-042-h"),
+            ("TRU-007-a", "TRU-007-c", "TRU-007-d", "PKI-012-a", "PKI-012-b", "TRC-042-a", "TRC-042-b", "TRC-042-h", "HAZ-004-a"),
         ),
         Fault(
             "psid-ignored",
@@ -473,6 +501,20 @@ def _faults() -> dict[str, Fault]:
             ("TRU-003", "PKI-024"),
             _TimelessChainIut,
             ("TRU-003-a", "TRU-003-b"),
+        ),
+        Fault(
+            "accepts-stale-relays",
+            "takes relayed hazards whatever their age, and duplicates and older revisions of known hazards",
+            ("HAZ-008", "HAZ-009", "HAZ-010"),
+            _station_iut(StaleRelayStation, "accepts-stale-relays"),
+            ("HAZ-009-a", "HAZ-009-b", "HAZ-010-a", "HAZ-010-b", "HAZ-008-a", "CTX-004-a"),
+        ),
+        Fault(
+            "relay-origin-unchecked",
+            "takes a relayed hazard whose originator's ticket does not permit declaring it",
+            ("HAZ-006", "HAZ-002"),
+            _station_iut(UncheckedOriginStation, "relay-origin-unchecked"),
+            ("HAZ-006-a",),
         ),
         Fault(
             "beacon-sequence-stuck",

@@ -23,10 +23,14 @@ from .txchecks import TX_CHECKS, check_trigger
 
 FAMILIES["congestion"] = congestion_family  # spec/congestion.md
 TX_CHECKS.update(CONGESTION_CHECKS)
+from .hazard import hazard_family  # noqa: E402
+from .scenario_families import family_cases  # noqa: E402
 
 __all__ = ["FAMILIES", "catalog", "configure_for", "configure_for_receiver", "coverage", "oracle_answers", "tx_checker"]
 
 tx_checker = check_trigger
+FAMILIES.setdefault("hazard", hazard_family)  # relayed hazards, spec/hazards.md
+FAMILIES.setdefault("scenario-families", family_cases)  # spec/traces.md, scenario families
 
 
 def configure_for(case: Case) -> dict[str, Any]:

@@ -60,7 +60,7 @@ __all__ = [
 #: The impairment classes of the link model (``v2vproto.traces.link``).
 IMPAIRMENT_CLASSES = ("N0", "N1", "N2", "N3")
 #: What a cell can run.
-TASKS = ("replay", "conformance", "congestion")
+TASKS = ("replay", "conformance", "congestion", "context")
 #: Link-model profiles a campaign may name (defined in ``calibration.py``).
 LINK_PROFILES = PROFILES
 
@@ -109,7 +109,7 @@ class Cell:
     link_fp: str = field(default="", init=False)
 
     def __post_init__(self) -> None:
-        if self.task in ("replay", "congestion"):
+        if self.task in ("replay", "congestion", "context"):
             fp = link_fingerprint(cell_link_model(self.link, self.impairment))
             object.__setattr__(self, "link_fp", fp)
 

@@ -62,6 +62,20 @@ METRIC_COLUMNS: dict[str, tuple[str, ...]] = {
         "bad_accepts",
         "verdict_match_rate",
     ),
+    # context updates, the model alone (spec/traces.md CTX-012)
+    "context": (
+        "affected",
+        "strategic_full",
+        "never_strategic_only",
+        "never_with_v2v",
+        "awareness_strategic_s",
+        "awareness_v2v_s",
+        "awareness_combined_s",
+        "v2v_gain_s",
+        "stale_strategic_s",
+        "stale_with_v2v_s",
+        "relays_sent",
+    ),
     "conformance": (
         "cases",
         "passed",
@@ -88,8 +102,9 @@ def _congestion_columns() -> tuple[str, ...]:
 
 METRIC_COLUMNS["congestion"] = _congestion_columns()
 
-#: Scenario families: one episode kind each, or ``mixed`` (all of them).
-SCENARIO_FAMILIES = ("hotspot", "crossing", "contingency", "mixed")
+#: Scenario families: one episode kind each, or ``mixed`` (all of them); and
+#: the context-update family with its class (``context-C2``, spec/traces.md CTX-002).
+SCENARIO_FAMILIES = ("hotspot", "crossing", "contingency", "mixed", "context-C0", "context-C1", "context-C2", "context-C3")
 
 
 def metric_columns(task: str) -> tuple[str, ...]:
@@ -127,12 +142,16 @@ def trace_config(cell: Cell) -> Any:
     from .calibration import cell_link_model, link_fingerprint
 
     episodes = EPISODE_KINDS if cell.scenario == "mixed" else (cell.scenario,)
+    extra: dict[str, Any] = {}
+    if cell.scenario.startswith("context-"):  # CTX-001: no other episode
+        episodes, extra = (), {"family": "context-update", "context_class": cell.scenario.split("-", 1)[1]}
     scenario = ScenarioConfig(
         n_aircraft=cell.aircraft,
         density=cell.density,
         duration_s=cell.duration,
         seed=cell.seed,
         episodes=episodes,
+        **extra,
     )
     link = cell_link_model(cell.link, cell.impairment)
     here = link_fingerprint(link)
@@ -155,6 +174,8 @@ def run_cell(cell: Cell) -> dict[str, Scalar]:
         return _conformance(cell)
     if cell.task == "congestion":
         return _congestion(cell)
+    if cell.task == "context":
+        return _context(cell)
     raise ValueError(f"unknown task {cell.task!r}")
 
 
@@ -254,6 +275,33 @@ def _congestion(cell: Cell) -> dict[str, Scalar]:
         a, b = arms["off"][f], arms["on"][f]
         out[f"d_{f}"] = None if a is None or b is None else b - a
     return out
+
+
+# -- context -----------------------------------------------------------------
+
+
+def _context(cell: Cell) -> dict[str, Scalar]:
+    """The context model of a ``context-Cn`` cell, without frames [CTX-012]."""
+    from ..traces.context import context_stats_from_truth, simulate_context
+
+    if not cell.scenario.startswith("context-"):
+        raise ValueError(f"task 'context' needs a context-C0..C3 scenario, got {cell.scenario!r}")
+    config = trace_config(cell)
+    truth = simulate_context(config.scenario, config.link)
+    f = context_stats_from_truth(truth).figures()
+    return {
+        "affected": f["affected"],
+        "strategic_full": f["strategicFull"],
+        "never_strategic_only": f["neverInformedStrategicOnly"],
+        "never_with_v2v": f["neverInformedWithV2v"],
+        "awareness_strategic_s": f["awarenessStrategicMeanS"],
+        "awareness_v2v_s": f["awarenessV2vMeanS"],
+        "awareness_combined_s": f["awarenessCombinedMeanS"],
+        "v2v_gain_s": f["v2vGainMeanS"],
+        "stale_strategic_s": f["staleWindowStrategicMeanS"],
+        "stale_with_v2v_s": f["staleWindowWithV2vMeanS"],
+        "relays_sent": truth["relaysSent"],
+    }
 
 
 # -- conformance -------------------------------------------------------------

@@ -31,6 +31,8 @@ examples:
   v2v trace generate -o t.mcap --density 150 --impairment N2 --faults spoof,replay --seed 7
   v2v trace generate -o c.mcap --link calibrated --density 150 --impairment N3
                                           the calibrated link profile campaigns use
+  v2v trace generate -o cu.mcap --scenario context-update --context C2 --density 150 --duration 50 --receivers 4
+                                          a hazard appears, changes and is cleared (C0..C3)
   v2v trace info t.mcap
   v2v trace replay t.mcap                 the reference station over the trace
   v2v trace replay t.mcap --no-auth       the ablation: authentication disabled
@@ -105,7 +107,13 @@ def _usage(p: argparse.ArgumentParser) -> int:
 def _scenario_args(g: argparse.ArgumentParser) -> None:
     from ..campaign.calibration import PROFILES
 
-    g.add_argument("--scenario", default="all", help="episodes: all, none, or a comma list of hotspot,crossing,contingency (default all)")
+    g.add_argument(
+        "--scenario", default="all",
+        help="episodes: all, none, or a comma list of hotspot,crossing,contingency (default all); or a scenario family: "
+        "context-update, nav-integrity, degraded-observability, intruder-burst, mixed-equipage, pad-jitter (spec/traces.md)",
+    )
+    g.add_argument("--context", default="C2", metavar="CLASS", help="context class C0..C3 of --scenario context-update (default C2)")
+    g.add_argument("--no-relay", action="store_true", help="context-update: no V2V relays, the strategic path alone")
     g.add_argument("--aircraft", type=int, default=40, help="number of aircraft (default 40)")
     g.add_argument("--density", type=float, default=50.0, help="vehicles per km², 50..250 (default 50)")
     g.add_argument("--impairment", default="N0", help="impairment class N0..N3 (default N0)")
@@ -164,14 +172,21 @@ def _build_config(args: argparse.Namespace) -> Any:
 
     from ..campaign.calibration import cell_link_model
     from ..traces import FaultConfig, ScenarioConfig, TraceConfig, parse_fault_spec
-    from ..traces.scenario import EPISODE_KINDS
+    from ..traces.scenario import EPISODE_KINDS, FAMILY_EPISODES, SCENARIO_FAMILIES
 
     if not 50 <= args.density <= 250:
         raise CliError(f"--density {args.density}: must be within 50..250 vehicles/km²")
     spec = args.scenario.strip().lower()
-    episodes = EPISODE_KINDS if spec == "all" else () if spec == "none" else tuple(s.strip() for s in spec.split(",") if s.strip())
+    family = spec if spec in SCENARIO_FAMILIES else ""
+    if family:
+        episodes = FAMILY_EPISODES[family]
+    else:
+        episodes = EPISODE_KINDS if spec == "all" else () if spec == "none" else tuple(s.strip() for s in spec.split(",") if s.strip())
+    extra: dict[str, Any] = {"family": family} if family else {}
+    if family == "context-update":
+        extra.update(context_class=args.context.strip().upper(), context_relay=not args.no_relay)
     with _translate():
-        scenario = ScenarioConfig(n_aircraft=args.aircraft, density=args.density, duration_s=args.duration, seed=args.seed, episodes=episodes)
+        scenario = ScenarioConfig(n_aircraft=args.aircraft, density=args.density, duration_s=args.duration, seed=args.seed, episodes=episodes, **extra)
         link = cell_link_model(args.link, args.impairment)  # the profile table campaigns use
         if args.range_m is not None:
             link = replace(link, range_m=args.range_m)
@@ -322,7 +337,19 @@ def run_replay(args: argparse.Namespace) -> int:
     out.print(f"latency                    mean {fmt(link['latencyMeanMs'], ' ms')}, p95 {fmt(link['latencyP95Ms'], ' ms')}")
     out.print(f"deadline-miss rate         {fmt(link['deadlineMissRate'])} (> {link['deadlineMs']} ms)")
     out.print(f"information age            {fmt(link['informationAgeMs'], ' ms')} (time average)")
+    if "context" in doc:
+        _print_context(doc["context"], fmt)
     return status
+
+
+def _print_context(c: dict[str, Any], fmt: Callable[..., str]) -> None:
+    """The context-update figures of a replay (spec/traces.md CTX-009, CTX-010)."""
+    out.print(f"context updates            {c['affected']} (affected aircraft x revisions): strategic full {c['strategicFull']}, partial {c['strategicPartial']}, never {c['strategicNever']}")
+    out.print(f"awareness time             strategic {fmt(c['awarenessStrategicMeanS'], ' s')}, V2V {fmt(c['awarenessV2vMeanS'], ' s')}, first of both {fmt(c['awarenessCombinedMeanS'], ' s')} (mean after the update)")
+    out.print(f"V2V gain                   {fmt(c['v2vGainMeanS'], ' s')} earlier than strategic alone (mean over {c['v2vGainPaired']} strategically informed)")
+    out.print(f"stale-validity window      {fmt(c['staleWindowStrategicMeanS'], ' s')} strategic alone, {fmt(c['staleWindowWithV2vMeanS'], ' s')} with V2V (changes and clears, to the trace end)")
+    out.print(f"never informed             {fmt(c['neverInformedStrategicOnly'])} strategic alone, {fmt(c['neverInformedWithV2v'])} with V2V")
+    out.print(f"station check              {c['stationAgree']} / {c['stationChecked']} receiver awareness times agree with the ground truth (station V2V mean {fmt(c['stationV2vMeanS'], ' s')})")
 
 
 # -- export / import --------------------------------------------------------------

@@ -45,6 +45,7 @@ from ..security.trust import TrustStore
 from ..semantics import check_message
 from .config import DEFAULT_CONFIG, StationConfig
 from .degrade import CAUSE_RULE, degrade_causes, reduced_authority
+from .hazard import HazardEntry, HazardTable
 from .lifecycle import TERMINAL, LifecycleError, Role, TxInput, TxState, input_for, transition
 from .neighbors import NeighborEntry, NeighborTable
 from .peek import PeekError, peek_fields
@@ -127,6 +128,7 @@ class ReferenceStation:
         #: this station's memo of certificates read from frames (bounded in
         #: entries and octets; parse results only, never trust) [SEC-031]
         self._cert_memo = CertificateMemo()
+        self._hazards = HazardTable()  # hazard context and relays [HAZ-001]
         self._last_purge: int | None = None
         self._purge_interval = us.replay_window // 4
         # config-derived values the receive path reads on every frame
@@ -165,6 +167,10 @@ class ReferenceStation:
     def transaction(self, key: TxKey) -> TransactionInfo | None:
         tx = self._tx.get(key)
         return None if tx is None else tx.info()
+
+    def hazards(self) -> dict[tuple[int, int], HazardEntry]:
+        """The hazard table [HAZ-001]: (originator, zone) -> newest revision known."""
+        return self._hazards.snapshot()
 
     def authoritative(self, key: TxKey, now: int) -> bool:
         """Whether a valid, unexpired commitment ``key`` holds at ``now`` [GEN-005]."""
@@ -365,6 +371,10 @@ class ReferenceStation:
             # authentic and its sender's: a copy is a replay from now on, whatever
             # the verdict [RPL-002]
             self._replay.record(sender, kind, gen, seq, now)
+        # -- a relayed hazard is judged by its own rules, [HAZ-004] in place of TRU-007 (station/hazard.py)
+        if kind == "coordination" and body.get("hazardRelay") is not None:
+            return self._hazards.receive_relay(self, body, cert, info, events, age, now)
+        if cert is not None:
             if kind == "coordination" and not ssp_permits(cert.psid_ssps.get(cfg.psid), body["function"]):
                 raise _Reject(Reason.FUNCTION_NOT_PERMITTED_BY_SSP, "TRU-007", f"SSP does not grant {body['function']}")
         # -- sequence [SEQ-002], [SEQ-003] and lifecycle [LIF-*]
@@ -413,6 +423,7 @@ class ReferenceStation:
             events.append(NeighborUpdated(sender, gen, causes))
         else:
             events.append(self._apply(plan, sender, body, gen, degraded=bool(causes), now=now))
+            self._hazards.learn_origin(body, sender, gen, now, events)  # [HAZ-012]
         if causes:
             return self._verdict(
                 Outcome.DEGRADE,

@@ -107,7 +107,9 @@ def beacon_message(
 
 def coordination_message(scn: Scenario, script: dict[str, Any], seq: int, gen_ms: int) -> tuple[str, dict[str, Any]]:
     """A CoordinationMessage from a scripted event (validity in scenario seconds)."""
-    msg = {k: v for k, v in script.items() if k != "validityS"}
+    msg = {k: v for k, v in script.items() if k != "validityS" and not k.startswith("_")}
+    if "_relayOf" in script and scn.context is not None:  # a relayed hazard [HAZ-003]
+        msg["hazardRelay"] = scn.context.origin_frame(script)
     nb, na = script["validityS"]
     msg["generationTime"] = gen_ms
     msg["sequenceNumber"] = seq

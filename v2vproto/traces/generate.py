@@ -26,7 +26,7 @@ import os
 import random
 from collections import Counter
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from datetime import datetime, timezone
 from typing import IO, Any
 
@@ -166,6 +166,23 @@ def iter_received(
     load = None if config.congestion is None else ChannelLoad(config.congestion, density, cfg.n_aircraft, cfg.start_time64)
     by_message: dict[str, Counter[str]] = {"inRange": Counter(), "deliveredInRange": Counter(), "transmitted": Counter()}
 
+    def build(t: float, sid: int, is_coord: int, script: Any, seq: int, tx64: int, signer: str) -> tuple[bytes, Any, str | None]:
+        """Encode and sign one transmission: (frame, message, family tag)."""
+        gen_ms = tx64 // 1000
+        if is_coord:
+            message = coordination_message(scn, script, seq, gen_ms)
+        else:
+            message = beacon_message(scn, scn.aircraft[sid], t, seq, gen_ms, neighbor_counts.get(sid, 0))
+        fam = scn.family_engine  # scenario families: stressors and their tags [FAM-002]
+        if fam is not None:
+            tag = fam.tag_message(scn.aircraft[sid], t, script if is_coord else None, message)
+        else:  # a scripted tag, e.g. a relayed hazard's
+            tag = script.get("_tag") if is_coord else None
+        frame = sign_frame(message, senders[sid].credential, tx64, signer)
+        if is_coord and scn.context is not None:
+            scn.context.signed(script, frame)  # relays embed the origin's octets [HAZ-003]
+        return frame, message, tag
+
     def update_neighbors(t: float) -> None:
         pos = {sid: ac.position(t) for sid, ac in ac_items}
         items = list(pos.items())
@@ -200,14 +217,9 @@ def iter_received(
             seq = sender.next_seq(kind)
             signer = sender.policy.choose(tx64 // 1000)
             transmitted += 1
-            rho, qf, frame = density, 1.0, None
+            rho, qf, frame, tag = density, 1.0, None, None
             if load is not None:  # CNG-060, CNG-061: every frame counts, heard or not
-                gen_ms = tx64 // 1000
-                if is_coord:
-                    message = coordination_message(scn, script, seq, gen_ms)
-                else:
-                    message = beacon_message(scn, scn.aircraft[sid], t, seq, gen_ms, neighbor_counts.get(sid, 0))
-                frame = sign_frame(message, sender.credential, tx64, signer)
+                frame, message, tag = build(t, sid, is_coord, script, seq, tx64, signer)
                 prio = message_priority(*message)
                 load.sent(tx64, len(frame), prio)
                 rho, qf = load.effective_density(tx64), load.queue_factor(tx64, prio)
@@ -227,21 +239,21 @@ def iter_received(
                 rng = link_rng[rid]
                 if rng.random() < link.reception_probability(dist, rho):
                     hits.append((rid, dist, link.sample_latency_ms(rng, rho, qf)))
-            if not hits:
+            ctx = scn.context
+            if is_coord and ctx is not None:  # context updates: who hears a hazard [CTX-004]
+                hits = ctx.transmitted(t, sid, script, hits, link, receivers)
+            if not hits and not (is_coord and ctx is not None and ctx.keeps(script)):
                 continue
             if frame is None:
-                gen_ms = tx64 // 1000
-                if is_coord:
-                    message = coordination_message(scn, script, seq, gen_ms)
-                else:
-                    message = beacon_message(scn, scn.aircraft[sid], t, seq, gen_ms, neighbor_counts.get(sid, 0))
-                frame = sign_frame(message, sender.credential, tx64, signer)
+                frame, message, tag = build(t, sid, is_coord, script, seq, tx64, signer)
             for rid, dist, lat_ms in hits:
                 if dist <= link.range_m:
                     delivered[rid] += 1
                     by_message["deliveredInRange"][kind] += 1
                 d = Delivery(rid, tx64 + round(lat_ms * 1000), tx64, frame, kind, message, sid, dist)
                 for rx64, out_frame, label in injector.apply(d):
+                    if tag is not None and label.kind == "genuine":
+                        label = replace(label, variant=tag)
                     counter += 1
                     tx_of = label.tx_time64 if label.kind not in ("spoof", "replay", "future") else rx64
                     heapq.heappush(heap, (rx64, counter, rid, tx_of if tx_of is not None else rx64, out_frame, label))
@@ -261,6 +273,10 @@ def iter_received(
         if load is not None:  # per message class, only when the offered load is on [CNG-060]
             stats["byMessage"] = {k: dict(sorted(v.items())) for k, v in by_message.items()}
             stats["cbrMean"] = load.mean_cbr
+        if scn.context is not None:  # the context-update ground truth [CTX-008]
+            stats["context"] = scn.context.truth()
+        if scn.family_engine is not None:  # a family's ground truth [FAM-008]
+            stats["family"] = scn.family_engine.truth()
 
 
 def generate_trace(

@@ -35,6 +35,8 @@ from ..reasons import Outcome, Reason
 from ..security import TrustStore
 from ..security.pki import build_pki
 from ..security.time import EPOCH_UNIX
+from .context import ContextObserver, ContextStats
+from .families import TAG_RULES, tag_consistent
 from .labels import Label
 from ..frameio.mcap import TraceError, read_metadata, scan_trace
 from ..frameio.metadata import ground_truth, station_config_for
@@ -67,6 +69,10 @@ class ReplayResult:
     truth_in_range: int = 0
     truth_delivered: int = 0
     traces: int = 0
+    #: context-update awareness (traces of the context-update family) [CTX-009]
+    context: ContextStats | None = None
+    #: scenario-family tags: (tag, "consistent" | "inconsistent") -> frames [FAM-002]
+    family_checks: Counter[tuple[str, str]] = field(default_factory=Counter)
 
     def __post_init__(self) -> None:
         self.link.deadline_ms = self.deadline_ms
@@ -82,10 +88,12 @@ class ReplayResult:
             "truth_in_range", "truth_delivered", "traces",
         ):  # fmt: skip
             setattr(self, name, getattr(self, name) + getattr(other, name))
-        for name in ("by_outcome", "by_reason", "expected_match", "expected_total", "bad_accepts_by_label"):
+        for name in ("by_outcome", "by_reason", "expected_match", "expected_total", "bad_accepts_by_label", "family_checks"):
             getattr(self, name).update(getattr(other, name))
         self.link.merge(other.link)
         self.warnings.extend(other.warnings)
+        if other.context is not None:
+            self.context = other.context if self.context is None else self.context.merge(other.context)
         return self
 
     # -- figures -----------------------------------------------------------------------
@@ -129,6 +137,18 @@ class ReplayResult:
             row["reasons"] = dict(sorted(row["reasons"].items(), key=lambda kv: -kv[1]))
         return [rows[k] for k in sorted(rows, key=lambda k: (k != "genuine", k))]
 
+    def family_table(self) -> dict[str, dict[str, Any]]:
+        """Per scenario-family tag: the rule, what it requires, frames and how
+        many verdicts were consistent with it [FAM-002]."""
+        out: dict[str, dict[str, Any]] = {}
+        for (tag, result), n in sorted(self.family_checks.items()):
+            rule, text, _ = TAG_RULES[tag]
+            row = out.setdefault(tag, {"rule": rule, "requires": text, "frames": 0, "consistent": 0})
+            row["frames"] += n
+            if result == "consistent":
+                row["consistent"] += n
+        return out
+
     def to_dict(self) -> dict[str, Any]:
         def r(x: float | None, nd: int = 4) -> float | None:
             return None if x is None else round(x, nd)
@@ -148,6 +168,8 @@ class ReplayResult:
             "expectedTotal": sum(self.expected_total.values()),
             "link": {"prr": r(self.prr), **self.link.figures()},
             **({"warnings": list(self.warnings)} if self.warnings else {}),
+            **({"context": self.context.figures()} if self.context is not None else {}),
+            **({"familyChecks": self.family_table()} if self.family_checks else {}),
         }
 
 
@@ -262,6 +284,8 @@ def replay_trace(
     outcomes = {id(o): o for o in Outcome}
     epoch_ns, offset_us = EPOCH_UNIX * 1_000_000_000, leaps * 1_000_000  # now, as in unix_ns_to_time64 [TRC-003]
     frames = 0
+    tags: dict[int, str | None] = {}  # label id -> its family tag (scenario families)
+    ctx = ContextObserver(summary["context"], mine) if summary is not None and "context" in summary else None
     for rid, _seq, rx_ns, tx_ns, frame, label, _dist in scan_trace(path, skip=others, warn=res.warnings.append):
         station = stations.get(rid)
         if station is None:
@@ -278,17 +302,26 @@ def replay_trace(
                 counts.clear()
                 labels.clear()
                 genuine.clear()
+                tags.clear()
             labels[lid] = label  # keeps the object, hence its id, alive
             genuine[lid] = is_genuine = label is not None and not label.invalid and label.kind == "genuine"
+            tags[lid] = label.variant if is_genuine and label.variant in TAG_RULES else None  # type: ignore[union-attr]
         key = (lid, id(outcome), verdict.reason)
         counts[key] = counts.get(key, 0) + 1
         if is_genuine:
             latency(rx_ns, tx_ns)
         if outcome is not reject and verdict.kind == "beacon" and verdict.sender is not None:
             beacon((rid, verdict.sender), verdict.sequence or 0, verdict.generation_time, now)
+        if ctx is not None and verdict.events:
+            ctx.observe(rid, verdict.events, now)
+        tag = tags[lid]
+        if tag is not None:
+            res.family_checks[(tag, "consistent" if tag_consistent(tag, verdict) else "inconsistent")] += 1
         if progress is not None and frames % 2000 == 0:
             progress(frames, total)
     res.frames = frames
+    if ctx is not None:
+        res.context = ctx.stats(with_truth=part == 0)
     _add_counts(res, counts, labels, outcomes)
     res.link = link.totals()
     truth = ground_truth(summary) if part == 0 else None

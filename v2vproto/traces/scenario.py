@@ -38,6 +38,8 @@ from dataclasses import asdict, dataclass, field
 from typing import Any, Iterator
 
 from ..messages import EXAMPLE_TIME_MS
+from .context import ContextUpdates, context_class
+from .families import FamilyEngine
 
 __all__ = [
     "Aircraft",
@@ -46,9 +48,29 @@ __all__ = [
     "Scenario",
     "ScenarioConfig",
     "EPISODE_KINDS",
+    "SCENARIO_FAMILIES",
 ]
 
 EPISODE_KINDS = ("hotspot", "crossing", "contingency")
+#: the scenario families of the paper's Table IV that are more than episodes
+#: and faults (spec/traces.md "Scenario families")
+SCENARIO_FAMILIES = (
+    "context-update",
+    "nav-integrity",
+    "degraded-observability",
+    "intruder-burst",
+    "mixed-equipage",
+    "pad-jitter",
+)
+#: the coordination episodes each family runs with
+FAMILY_EPISODES: dict[str, tuple[str, ...]] = {
+    "context-update": (),
+    "nav-integrity": EPISODE_KINDS,
+    "degraded-observability": EPISODE_KINDS,
+    "intruder-burst": ("hotspot",),
+    "mixed-equipage": EPISODE_KINDS,
+    "pad-jitter": ("hotspot",),
+}
 EARTH_RADIUS_M = 6_371_008.8
 FIRST_STATION_ID = 1001
 
@@ -74,6 +96,13 @@ class ScenarioConfig:
     #: an episode of each kind starts every episode_period_s
     episode_period_s: float = 20.0
     first_station_id: int = FIRST_STATION_ID
+    #: a scenario family of spec/traces.md "Scenario families" ("" = none: the
+    #: episodes alone); recorded in the metadata only when set [CTX-001], [FAM-001]
+    family: str = ""
+    #: the context class of the context-update family (C0..C3) [CTX-002]
+    context_class: str = "C2"
+    #: whether aircraft relay hazards over V2V (False: the strategic path alone) [CTX-005]
+    context_relay: bool = True
 
     def __post_init__(self) -> None:
         if not 2 <= self.n_aircraft <= 2000:
@@ -89,6 +118,10 @@ class ScenarioConfig:
             raise ValueError(f"unknown episode kind(s) {sorted(unknown)}; expected {', '.join(EPISODE_KINDS)}")
         if self.episode_period_s < 12:
             raise ValueError("episode_period_s must be >= 12 s (an episode lasts about 10 s)")
+        if self.family and self.family not in SCENARIO_FAMILIES:
+            raise ValueError(f"unknown scenario family {self.family!r}; expected one of {', '.join(SCENARIO_FAMILIES)}")
+        if self.context_class not in ("C0", "C1", "C2", "C3"):
+            raise ValueError(f"unknown context class {self.context_class!r}; expected C0, C1, C2 or C3")
 
     @property
     def side_m(self) -> float:
@@ -104,6 +137,11 @@ class ScenarioConfig:
         d["speed_mps"] = list(self.speed_mps)
         d["altitude_m"] = list(self.altitude_m)
         d["episodes"] = list(self.episodes)
+        if not self.family:  # the metadata of a trace without a family is as it always was
+            for key in ("family", "context_class", "context_relay"):
+                del d[key]
+        elif self.family != "context-update":
+            del d["context_class"], d["context_relay"]
         return d
 
     @classmethod
@@ -266,6 +304,14 @@ class Scenario:
         for sid in self.operators:
             self.aircraft[sid].operator = True
         self.ego = self.nearest(0.0, 0.0, 0.0)
+        #: the context-update engine (traces/context.py), None without that family
+        self.context: ContextUpdates | None = None
+        if cfg.family == "context-update":
+            self.context = ContextUpdates(self, context_class(cfg.context_class), relay=cfg.context_relay)
+        #: the stressors of the other families (traces/families.py), None without one
+        self.family_engine: FamilyEngine | None = None
+        if cfg.family and cfg.family != "context-update":
+            self.family_engine = FamilyEngine(self, cfg.family)
 
     # -- geometry ----------------------------------------------------------------
 
@@ -332,6 +378,9 @@ class Scenario:
         rng = self._rng
         half = self.cfg.side_m / 2
         pad_xy = (rng.uniform(-half / 4, half / 4), rng.uniform(-half / 4, half / 4))
+        family = self.cfg.family
+        if family == "pad-jitter":  # the pad's position jitters per episode [FAM-007]
+            pad_xy = (pad_xy[0] + rng.uniform(-30, 30), pad_xy[1] + rng.uniform(-30, 30))
         pad_no = 1 + n % 100
         excl = set(self.operators)
         a, b, c = self.nearest(pad_xy[0], pad_xy[1], t, exclude=excl, k=3)
@@ -347,6 +396,9 @@ class Scenario:
         self.aircraft[b].replan(t, [((pad_xy[0] + 60, pad_xy[1], 35.0), 4.0, "landing"), ((pad_xy[0] + 120, pad_xy[1] + 60, 60.0), 6.0, "holding"), ((pad_xy[0] + 60, pad_xy[1], 40.0), 6.0, "holding")])
         self.aircraft[c].replan(t, [((pad_xy[0] - 80, pad_xy[1] - 80, 40.0), 6.0, "holding"), ((pad_xy[0] - 80, pad_xy[1] - 80, 40.0), 8.0, "holding")])
         # the wave-off: B leaves the sequence, then asks to rejoin after C
+        if family in ("pad-jitter", "intruder-burst"):
+            self._family_hotspot(t, n, pad_xy, pad_no, parts, adm, seq)
+            return
         self._end(t + 4.0, seq, b, abortReason="waveOff")
         rejoin = self._tx(t + 5.0, b, [b, a, c], "rejoin", ("pad", pad_no),
                           ("rejoin", {"rejoinPoint": self.to_wgs84((pad_xy[0] + 60, pad_xy[1], 40.0)), "rejoinTime": t64(t + 12) // 1000, "afterStation": c}), 10)
@@ -355,6 +407,57 @@ class Scenario:
         self._end(t + 8.5, adm, a, clearOutcome="completed")
         self._end(t + 9.0, release, a, clearOutcome="completed")
         self._end(t + 9.5, rejoin, b, clearOutcome="completed")
+
+    def _family_hotspot(self, t: float, n: int, pad_xy: tuple[float, float], pad_no: int, parts: list[int], adm: dict[str, Any], seq: dict[str, Any]) -> None:
+        """The rest of a hotspot episode in the pad-jitter and intruder-burst
+        families [FAM-006], [FAM-007]: wave-offs are tagged, pad-jitter waves
+        off a second time (ABORT of the rejoin, a second REJOIN), and
+        intruder-burst sends a burst of aircraft that crowd the pad and propose
+        their own admissions."""
+        rng, t64 = self._rng, self.time64
+        a, b, c = parts
+        jitter = rng.uniform(-1.0, 1.0) if self.cfg.family == "pad-jitter" else 0.0
+        self._end(t + 4.0, {**seq, "_tag": "waveoff"}, b, abortReason="waveOff")
+
+        def rejoin_at(when: float) -> dict[str, Any]:
+            params = ("rejoin", {"rejoinPoint": self.to_wgs84((pad_xy[0] + 60, pad_xy[1], 40.0)), "rejoinTime": t64(t + 12 + jitter) // 1000, "afterStation": c})
+            return self._tagged_tx(when, b, [b, a, c], "rejoin", ("pad", pad_no), params, 10, "rejoin")
+
+        rejoin = rejoin_at(t + 5.0)
+        if self.cfg.family == "pad-jitter":
+            self._end(t + 6.5, {**rejoin, "_tag": "waveoff"}, b, abortReason="waveOff")
+            rejoin = rejoin_at(t + 7.2)
+        else:  # intruder-burst: four more aircraft crowd the pad and ask for it
+            # (plans change only at the episode's start: a plan is never read ahead of the clock)
+            crowd = self.nearest(pad_xy[0], pad_xy[1], t, exclude=set(self.operators) | set(parts), k=4)
+            for i, x in enumerate(crowd):
+                ang = 2 * math.pi * i / max(len(crowd), 1)
+                spot = (pad_xy[0] + 50 * math.cos(ang), pad_xy[1] + 50 * math.sin(ang), 35.0)
+                here = self.aircraft[x].position(t)
+                self.aircraft[x].replan(t, [(here, 2.0, "nominal"), (spot, 4.0, "holding"), (spot, 6.0, "holding")])
+                self._tagged_tx(t + 2.0 + 0.1 * i, x, [x, a], "admission", ("pad", pad_no),
+                                ("admission", {"slotStart": t64(t + 10) // 1000, "slotDurationMs": 10_000}), 8, "burst-admission")
+        release = self._tx(t + 7.0 + jitter * 0.3, a, parts, "release", ("pad", pad_no), ("release", {"releaseTime": t64(t + 8) // 1000}), 6)
+        self._end(t + 8.5, adm, a, clearOutcome="completed")
+        self._end(t + 9.0, release, a, clearOutcome="completed")
+        self._end(t + 9.5, rejoin, b, clearOutcome="completed")
+
+    def _tagged_tx(self, t: float, initiator: int, participants: list[int], function: str, resource: tuple[str, int], params: tuple[str, dict[str, Any]], hold_s: float, tag: str) -> dict[str, Any]:
+        """:meth:`_tx` whose PROPOSE carries the family tag (a COMMIT too for rejoin)."""
+        base = {
+            "sender": initiator,
+            "initiator": initiator,
+            "transactionId": self._next_txid(initiator),
+            "function": function,
+            "participants": list(participants),
+            "resource": resource,
+            "validityS": (t, t + hold_s),
+        }
+        self._emit(t, initiator, {**base, "lifecycle": "propose", "parameters": params, "_tag": tag})
+        if function != "admission":
+            for i, sid in enumerate(p for p in participants if p != initiator):
+                self._emit(t + 0.2 + 0.1 * i + self._rng.uniform(0, 0.05), sid, {**base, "sender": sid, "lifecycle": "commit", "parameters": params, "_tag": tag})
+        return base
 
     def _crossing(self, t: float, n: int) -> None:
         rng = self._rng
@@ -398,6 +501,8 @@ class Scenario:
     def coordination_until(self, t: float) -> Iterator[CoordinationEvent]:
         """Scripted coordination messages due at or before ``t`` (in time order);
         episodes are scripted when they start, so plans change at that time."""
+        if self.context is not None:
+            self.context.advance(t)
         while self._episode_clock and self._episode_clock[0][0] <= t:
             start, i, kind = heapq.heappop(self._episode_clock)
             if start + 10.0 <= self.cfg.duration_s:
