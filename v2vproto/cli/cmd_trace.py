@@ -259,6 +259,9 @@ def run_info(args: argparse.Namespace) -> int:
     imp = link["impairment"]
     out.print(f"[bold]{escape(args.trace)}[/]  ({meta['format']})")
     out.print(f"  scenario   {scn['n_aircraft']} aircraft, {scn['density']} veh/km², {scn['duration_s']} s, seed {scn['seed']}, episodes {', '.join(scn['episodes']) or 'none'}")
+    if scn.get("family"):
+        extra = f", class {scn['context_class']}, relays {'on' if scn.get('context_relay', True) else 'off'}" if scn["family"] == "context-update" else ""
+        out.print(f"  family     {scn['family']}{extra}")
     out.print(f"  link       {imp['name']} ({imp['mean_latency_ms']} ms / {imp['jitter_ms']} ms / {imp['loss'] * 100:g} %), range {link['range_m']} m")
     out.print(f"  model      {escape(_model_changes(link))}")
     rates = meta["faults"]["rates"]
@@ -339,6 +342,8 @@ def run_replay(args: argparse.Namespace) -> int:
     out.print(f"information age            {fmt(link['informationAgeMs'], ' ms')} (time average)")
     if "context" in doc:
         _print_context(doc["context"], fmt)
+    for tag, row in doc.get("familyChecks", {}).items():  # scenario families [FAM-002]
+        out.print(f"family tag {tag:<22} {row['consistent']} / {row['frames']} verdicts as {row['rule']} requires: {escape(row['requires'])}")
     return status
 
 
