@@ -27,6 +27,7 @@ PDU must carry a known protocol version [ENC-005].
 
 from __future__ import annotations
 
+import difflib
 import json
 import os
 from functools import cache
@@ -246,6 +247,11 @@ class Codec:
             parsed = json.loads(text)
         except ValueError as exc:
             raise EncodeError(f"not JSON: {exc}", type_name=type_name, rule="ENC-006") from None
+        # asn1tools' JER decoder drops members it does not know and fails on
+        # wrong JSON kinds with Python's own messages: check the shape first,
+        # naming the field path [ENC-006], [ENC-020].
+        shape = self.jer._types[type_name]._type
+        _check_jer_shape(shape, parsed, type_name, type_name)
         try:
             value = self.jer.decode(type_name, json.dumps(parsed).encode())
         except Exception as exc:
@@ -266,6 +272,100 @@ class Codec:
         except Exception as exc:
             path, reason = _split_asn1tools_error(exc, type_name)
             raise EncodeError(reason, type_name=type_name, path=path, rule="ENC-006") from None
+
+
+def _show(value: Any) -> str:
+    """A JSON value for an error line: its kind and a short text."""
+    kind = {dict: "an object", list: "a list", str: "a string", bool: "a boolean", type(None): "null"}.get(type(value))
+    if kind is None:
+        kind = "a number"
+    text = json.dumps(value, ensure_ascii=False)
+    if len(text) > 40:
+        text = text[:37] + "..."
+    return f"{kind} {text}" if not isinstance(value, (dict, list)) or len(text) <= 40 else kind
+
+
+def _jer_error(path: str, type_name: str, reason: str, rule: str = "ENC-006") -> EncodeError:
+    return EncodeError(reason, type_name=type_name, path=path, rule=rule)
+
+
+def _check_jer_shape(t: Any, value: Any, path: str, type_name: str) -> None:
+    """Check a parsed JSON value against a compiled JER type of asn1tools,
+    iteratively: an unknown member of a SEQUENCE (a misspelled field,
+    silently dropped by the JER decoder) is an error [ENC-020]; a missing
+    required member or a JSON value of the wrong kind is an error naming the
+    field [ENC-006].  Values (ranges, sizes, enumeration names) are checked
+    afterwards by the encoder."""
+    stack = [(t, value, path)]
+    while stack:
+        t, v, where = stack.pop()
+        kind = type(t).__name__
+        if kind in ("Sequence", "Set"):
+            if not isinstance(v, dict):
+                raise _jer_error(where, type_name, f"expected an object (a SEQUENCE), got {_show(v)}")
+            members = {m.name: m for m in t.members}
+            for key in v:
+                if key not in members:
+                    hint = _suggest(key, list(members))
+                    known = ", ".join(members)
+                    raise _jer_error(f"{where}.{key}", type_name, f"unknown field{hint}; the fields here are {known}", "ENC-020")
+            for m in reversed(t.members):
+                if m.name in v:
+                    stack.append((m, v[m.name], f"{where}.{m.name}"))
+                elif not (m.optional or m.has_default()):
+                    raise _jer_error(f"{where}.{m.name}", type_name, "missing (a required field)")
+        elif kind == "Choice":
+            names = [m.name for m in t.members]
+            if not isinstance(v, dict) or len(v) != 1:
+                raise _jer_error(where, type_name, f"expected an object with one of {', '.join(names)}, got {_show(v)}")
+            (key, inner), = v.items()
+            if key not in t.name_to_member:
+                hint = _suggest(key, names)
+                raise _jer_error(f"{where}.{key}", type_name, f"unknown alternative{hint}; the alternatives are {', '.join(names)}", "ENC-020")
+            stack.append((t.name_to_member[key], inner, f"{where}.{key}"))
+        elif kind in ("SequenceOf", "SetOf"):
+            if not isinstance(v, list):
+                raise _jer_error(where, type_name, f"expected a list, got {_show(v)}")
+            for i in range(len(v) - 1, -1, -1):
+                stack.append((t.element_type, v[i], f"{where}[{i}]"))
+        elif kind == "Integer":
+            if not isinstance(v, int) or isinstance(v, bool):
+                raise _jer_error(where, type_name, f"expected an integer, got {_show(v)}")
+        elif kind == "Boolean":
+            if not isinstance(v, bool):
+                raise _jer_error(where, type_name, f"expected true or false, got {_show(v)}")
+        elif kind == "Null":
+            if v is not None:
+                raise _jer_error(where, type_name, f"expected null, got {_show(v)}")
+        elif kind == "Real":
+            if not (isinstance(v, (int, float)) and not isinstance(v, bool)) and v not in ("INF", "-INF", "NaN", "-0"):
+                raise _jer_error(where, type_name, f"expected a number, got {_show(v)}")
+        elif kind == "Enumerated":
+            if not isinstance(v, str):
+                raise _jer_error(where, type_name, f"expected an enumeration name (a string), got {_show(v)}")
+        elif kind == "BitString" and getattr(t, "size", None) is None:
+            if not (isinstance(v, dict) and set(v) == {"value", "length"} and _is_hex(v["value"]) and isinstance(v["length"], int) and not isinstance(v["length"], bool)):
+                raise _jer_error(where, type_name, f'expected {{"value": "hex", "length": bits}}, got {_show(v)}')
+        elif kind in ("BitString", "OctetString"):
+            if not _is_hex(v):
+                raise _jer_error(where, type_name, f"expected a hex string, got {_show(v)}")
+        elif hasattr(t, "members") or hasattr(t, "element_type"):  # pragma: no cover - no such type in the modules
+            continue
+        elif kind.endswith("String") or kind in ("UTCTime", "GeneralizedTime", "ObjectIdentifier", "Date", "TimeOfDay", "DateTime"):
+            if not isinstance(v, str):
+                raise _jer_error(where, type_name, f"expected a string, got {_show(v)}")
+
+
+def _suggest(key: str, names: list[str]) -> str:
+    """`` (did you mean 'x'?)`` for the name ``key`` probably meant, or ``''``."""
+    low = key.lower()
+    close = [n for n in names if n.lower() == low] or [n for n in names if len(low) >= 3 and n.lower().startswith(low)]
+    close = close or difflib.get_close_matches(key, names, n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def _is_hex(v: Any) -> bool:
+    return isinstance(v, str) and len(v) % 2 == 0 and all(c in "0123456789abcdefABCDEF" for c in v)
 
 
 def _decode_with_length(spec: Any, codec: str, type_name: str, data: bytes) -> tuple[Any, int]:

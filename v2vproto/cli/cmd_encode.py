@@ -22,7 +22,10 @@ ENUMERATED = "name", BIT STRING = "hex".  Either a whole V2vPdu
 With --type another ASN.1 type of the module is encoded instead.
 
 Every constraint is checked [ENC-004]; a violation is reported as one line
-naming the field path and the rule, with exit status 1.
+naming the field path and the rule, with exit status 1.  A field the type
+does not have (a misspelling, say) is an error too, never dropped
+[ENC-020], and so is a missing required field or a JSON value of the
+wrong kind (a string where an integer belongs) [ENC-006].
 """
 
 EPILOG = """\
@@ -73,7 +76,9 @@ def _load_value(args: argparse.Namespace) -> Any:
     except ValueError as exc:
         raise CliError(f"{args.input}: not JSON ({exc})") from None
     type_name = args.type
-    if type_name == "V2vPdu" and isinstance(parsed, dict) and "protocolVersion" not in parsed:
+    # {"beacon": {...}} is the message alone; an object with "message" is a
+    # whole V2vPdu (whose misspelled "protocolVersion" is then named)
+    if type_name == "V2vPdu" and isinstance(parsed, dict) and "protocolVersion" not in parsed and "message" not in parsed:
         message = codec.from_json("V2vMessage", json.dumps(parsed))
         return {"protocolVersion": codec.PROTOCOL_VERSION, "message": message}
     return codec.from_json(type_name, json.dumps(parsed))
