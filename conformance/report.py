@@ -145,22 +145,31 @@ body{font-family:system-ui,sans-serif;margin:2em;color:#222}
 table{border-collapse:collapse;width:100%}td,th{border-bottom:1px solid #ddd;padding:4px 8px;text-align:left;vertical-align:top}
 .PASS{color:#137333}.FAIL{color:#c5221f;font-weight:bold}.ERROR{color:#a142f4;font-weight:bold}
 .INCONCLUSIVE{color:#b06000}.UNSUPPORTED{color:#777}.NON-STRICT{color:#007b83}
-pre{background:#f6f8fa;padding:8px;overflow-x:auto;font-size:12px}
+pre{background:#f6f8fa;padding:8px;font-size:12px;white-space:pre-wrap;overflow-wrap:anywhere;max-width:100%}
+td:nth-child(5){max-width:60em;overflow-wrap:anywhere}
+details[open]>summary{font-weight:bold}
 .badge{display:inline-block;padding:2px 8px;margin-right:6px;border-radius:4px;background:#eee}
 """
 
 
 def render_html(run: RunResult) -> str:
-    """One self-contained HTML page: summary, then every case, evidence folded."""
+    """One self-contained HTML page: summary, then every case, the ones
+    that need attention first (ERROR, FAIL, INCONCLUSIVE, NON-STRICT, then
+    UNSUPPORTED and PASS; catalogue order within a verdict), with their
+    evidence wrapped to the page (the first failure's evidence open)."""
     e = html.escape
     counts = run.counts()
     rows = []
-    for r in run.results:
+    ordered = sorted(run.results, key=lambda r: WORST_FIRST.index(r.verdict))  # stable: catalogue order within
+    first_bad = True
+    for r in ordered:
         evidence = ""
         if r.verdict not in (Verdict.PASS, Verdict.UNSUPPORTED):
-            evidence = f"<details><summary>evidence</summary><pre>{e(_evidence_text(r))}</pre></details>"
+            opened = " open" if first_bad and r.verdict.bad else ""
+            first_bad = first_bad and not opened
+            evidence = f"<details{opened}><summary>evidence</summary><pre>{e(_evidence_text(r))}</pre></details>"
         rows.append(
-            f"<tr><td><code>{e(r.case_id)}</code></td><td>{e(r.family)}</td><td class='{r.verdict.value}'>{r.verdict.value}</td>"
+            f"<tr id='{e(r.case_id)}'><td><code>{e(r.case_id)}</code></td><td>{e(r.family)}</td><td class='{r.verdict.value}'>{r.verdict.value}</td>"
             f"<td>{e(', '.join(r.rules))}</td><td>{e(r.description)}<br><small>{e(r.message)}</small>{evidence}</td>"
             f"<td>{r.duration * 1000:.1f} ms</td></tr>"
         )

@@ -113,3 +113,54 @@ def test_metric_columns_are_the_numeric_non_factor_columns():
 def test_unknown_factor_is_refused():
     with pytest.raises(ValueError, match="unknown factor"):
         stats.compare([row(0, 1)], "colour", "a", "b", ["prr"])
+
+
+# -- one statistics path for tables and plots [CMP-007] -------------------------
+
+#: seeds 0..2, authentication on and off, one (impairment, density) point
+PAIRED = [
+    (0, 0.80, 0.70),
+    (1, 0.60, 0.56),
+    (2, 0.90, 0.84),
+]
+
+
+def _paired_rows():
+    return [row(s, on, impairment="N1") for s, on, _ in PAIRED] + [row(s, off, impairment="N1", auth=False) for s, _, off in PAIRED]
+
+
+@pytest.mark.rule("CMP-007")
+def test_a_point_pooling_another_factor_pairs_the_runs_of_each_seed():
+    # by hand: the seeds' blocks are (0.80 + 0.70) / 2 = 0.75, 0.58 and 0.87;
+    # mean 0.733333, sample sd 0.145717, half-width t(.975, 2) * sd / sqrt(3)
+    (cell,) = stats.summarize(_paired_rows(), ["prr"], by=("impairment", "density"))
+    e = cell["metrics"]["prr"]
+    assert cell["runs"] == 6 and e.n == 3 and cell["left_out"]["prr"] == 0
+    assert e.mean == pytest.approx(0.733333, abs=1e-6)
+    assert e.sd == pytest.approx(0.145717, abs=1e-6)
+    assert e.half_width == pytest.approx(0.361980, abs=1e-5)
+    # not the six runs as independent samples (what the plots used to do)
+    wrong = stats.mean_ci([on for _, on, _ in PAIRED] + [off for _, _, off in PAIRED])
+    assert wrong.n == 6 and wrong.half_width < e.half_width / 2
+
+
+@pytest.mark.rule("CMP-007")
+def test_the_plots_use_the_tables_path():
+    from v2vproto.campaign.plots import density_series, fault_bars
+
+    rows = _paired_rows()
+    ((density, e),) = density_series(rows, "prr")["N1"]
+    assert density == 50.0 and e == stats.summarize(rows, ["prr"], by=("impairment", "density"))[0]["metrics"]["prr"]
+    assert e.half_width == pytest.approx(0.361980, abs=1e-5)
+    # a bar per (fault, auth) pools nothing else here: exactly the table's cell
+    table = {c["auth"]: c["metrics"]["prr"] for c in stats.summarize(rows, ["prr"])}
+    bars = fault_bars(rows, "prr")
+    assert bars[("none", True)] == table[True] and bars[("none", False)] == table[False]
+
+
+@pytest.mark.rule("CMP-007")
+def test_a_seed_missing_a_pooled_level_is_left_out_and_counted():
+    rows = _paired_rows() + [row(3, 0.5, impairment="N1")]  # seed 3 only with auth on
+    (cell,) = stats.summarize(rows, ["prr"], by=("impairment", "density"))
+    assert cell["metrics"]["prr"].n == 3 and cell["left_out"]["prr"] == 1
+    assert cell["metrics"]["prr"].mean == pytest.approx(0.733333, abs=1e-6)

@@ -2,8 +2,9 @@
 
 - ``<metric>_vs_density.png`` for PRR, latency p95 and deadline-miss rate:
   the metric against density, one line per impairment class, each point
-  the mean over the runs at that (class, density) with its 95 % t interval
-  as an error bar (runs of every other factor pooled);
+  the mean at that (class, density) with its 95 % t interval as an error
+  bar; the replicates are the seeds, each the mean of its runs over the
+  other factors (paired, never pooled as independent runs: CMP-007);
 - ``faults.png``: rejections and bad accepts per run, per fault class, one
   bar per authentication setting, with 95 % t intervals.
 
@@ -14,14 +15,15 @@ never overwritten unless ``force``.
 
 from __future__ import annotations
 
-from collections import defaultdict
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from .stats import Estimate, levels, mean_ci
+from .stats import Estimate, levels, summarize
 
-__all__ = ["DENSITY_PLOTS", "FAULT_METRICS", "PlotError", "make_plots", "planned_plots"]
+_NONE = Estimate(0, None, None, None, None)
+
+__all__ = ["DENSITY_PLOTS", "FAULT_METRICS", "PlotError", "density_series", "fault_bars", "make_plots", "planned_plots"]
 
 #: (column, axis label, file name) of the density plots.
 DENSITY_PLOTS = (
@@ -81,25 +83,16 @@ def make_plots(rows: Sequence[Mapping[str, Any]], out_dir: str | Path, *, force:
         if name not in names:
             continue
         fig, ax = plt.subplots(figsize=(7.2, 4.2), dpi=110)
-        for imp in levels(ok, "impairment"):
-            by_density: dict[float, list[Any]] = defaultdict(list)
-            for r in ok:
-                if r.get("impairment") == imp:
-                    by_density[r["density"]].append(r.get(col))
-            xs, ys, lo, hi = [], [], [], []
-            for d in sorted(by_density):
-                e = mean_ci(by_density[d], confidence)
-                if e.mean is None:
-                    continue
-                xs.append(d)
-                ys.append(e.mean)
-                lo.append(e.mean - (e.ci_low if e.ci_low is not None else e.mean))
-                hi.append((e.ci_high if e.ci_high is not None else e.mean) - e.mean)
+        for imp, points in density_series(ok, col, confidence).items():
+            xs = [d for d, _ in points]
+            ys = [e.mean for _, e in points]
+            lo = [e.mean - (e.ci_low if e.ci_low is not None else e.mean) for _, e in points]
+            hi = [(e.ci_high if e.ci_high is not None else e.mean) - e.mean for _, e in points]
             if xs:
                 ax.errorbar(xs, ys, yerr=[lo, hi], marker="o", capsize=3, label=str(imp))
         ax.set_xlabel("density (vehicles/km²)")
         ax.set_ylabel(label)
-        ax.set_title(f"{label} against density ({confidence:.0%} t intervals over runs)")
+        ax.set_title(f"{label} against density ({confidence:.0%} t intervals over seeds)")
         if col in ("prr", "deadline_miss_rate"):
             ax.set_ylim(-0.02, 1.02)
         ax.grid(True, alpha=0.3)
@@ -111,6 +104,28 @@ def make_plots(rows: Sequence[Mapping[str, Any]], out_dir: str | Path, *, force:
     return written
 
 
+def density_series(rows: Sequence[Mapping[str, Any]], column: str, confidence: float = 0.95) -> dict[Any, list[tuple[float, Estimate]]]:
+    """The points of a density plot: per impairment class, (density,
+    estimate) pairs in density order, from :func:`.stats.summarize` over
+    (impairment, density), the same path as the report's tables: the runs of
+    one seed across the other factors are one replicate [CMP-007]."""
+    out: dict[Any, list[tuple[float, Estimate]]] = {}
+    for cell in summarize(rows, [column], by=("impairment", "density"), confidence=confidence):
+        e = cell["metrics"][column]
+        if e.mean is not None:
+            out.setdefault(cell["impairment"], []).append((cell["density"], e))
+    return out
+
+
+def fault_bars(rows: Sequence[Mapping[str, Any]], column: str, confidence: float = 0.95) -> dict[tuple[Any, Any], Estimate]:
+    """The bars of the fault figure: (fault, auth) -> estimate, through the
+    same path (:func:`.stats.summarize` over fault and authentication)."""
+    return {
+        (cell["fault"], cell["auth"]): cell["metrics"][column]
+        for cell in summarize(rows, [column], by=("fault", "auth"), confidence=confidence)
+    }
+
+
 def _fault_plot(ok: Sequence[Mapping[str, Any]], path: Path, plt: Any, confidence: float) -> Path:
     faults = levels(ok, "fault")
     auths = levels(ok, "auth")
@@ -118,10 +133,9 @@ def _fault_plot(ok: Sequence[Mapping[str, Any]], path: Path, plt: Any, confidenc
     fig, axes = plt.subplots(1, len(metrics), figsize=(5.2 * len(metrics), 4.2), dpi=110, squeeze=False)
     width = 0.8 / max(len(auths), 1)
     for ax, (col, label) in zip(axes[0], metrics):
+        bars = fault_bars(ok, col, confidence)
         for j, auth in enumerate(auths):
-            est: list[Estimate] = []
-            for f in faults:
-                est.append(mean_ci((r.get(col) for r in ok if r.get("fault") == f and r.get("auth") == auth), confidence))
+            est = [bars.get((f, auth), _NONE) for f in faults]
             xs = [i + (j - (len(auths) - 1) / 2) * width for i in range(len(faults))]
             ys = [e.mean or 0.0 for e in est]
             err = [[(e.mean - e.ci_low) if e.ci_low is not None and e.mean is not None else 0.0 for e in est],

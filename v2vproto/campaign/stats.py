@@ -32,6 +32,7 @@ __all__ = [
     "default_comparisons",
     "mean_ci",
     "metric_columns",
+    "seed_values",
     "summarize",
 ]
 
@@ -118,22 +119,65 @@ def summarize(
 ) -> list[dict[str, Any]]:
     """Per-cell estimates: one entry per distinct ``by`` tuple, in grid order.
 
-    Each entry is ``{factor: value, ..., "runs": n, "metrics": {m: Estimate}}``.
-    Only rows with status ``ok`` count.
+    Each entry is ``{factor: value, ..., "runs": n, "metrics": {m: Estimate},
+    "left_out": {m: seeds}}``.  Only rows with status ``ok`` count.  The
+    replicates are the seeds (:func:`seed_values`): when ``by`` leaves
+    factors out, the runs of one seed across them are averaged into one
+    value, never counted as independent samples [CMP-007]; this one path
+    serves the report's tables and its plots.
     """
     groups: dict[tuple[Any, ...], list[Mapping[str, Any]]] = defaultdict(list)
     for r in rows:
         if r.get("status", "ok") != "ok":
             continue
         groups[tuple(r.get(f) for f in by)].append(r)
+    pooled = [f for f in FACTORS if f not in by]
     out = []
     for key in sorted(groups, key=lambda k: tuple(_factor_order(v) for v in k)):
         members = groups[key]
         entry: dict[str, Any] = dict(zip(by, key))
         entry["runs"] = len(members)
-        entry["metrics"] = {m: mean_ci((r.get(m) for r in members), confidence) for m in metrics}
+        entry["metrics"] = {}
+        entry["left_out"] = {}
+        for m in metrics:
+            values, left_out = seed_values(members, m, pooled)
+            entry["metrics"][m] = mean_ci(values, confidence)
+            entry["left_out"][m] = left_out
         out.append(entry)
     return out
+
+
+def seed_values(rows: Sequence[Mapping[str, Any]], metric: str, pooled: Sequence[str]) -> tuple[list[float], int]:
+    """The replicates of one report cell: one value per seed [CMP-007].
+
+    Runs of one seed that differ only in the ``pooled`` factors (a plot's
+    point pools authentication on and off, say) are not independent samples:
+    they share the seed's scenario and draws.  They form one block, and the
+    block's value is the mean of its runs; the interval is then over seeds,
+    the paired (randomised-block) treatment.  A block is used only when it
+    has a value at every combination of the pooled factors present among
+    ``rows``; the others are left out and counted (their seeds' runs).
+    Without pooled factors every seed has one run and this is the runs'
+    values themselves.
+    """
+    blocks: dict[Any, dict[tuple[Any, ...], float]] = defaultdict(dict)
+    combos: set[tuple[Any, ...]] = set()
+    for r in rows:
+        combo = tuple(r.get(f) for f in pooled)
+        combos.add(combo)
+        v = _clean([r.get(metric)])
+        if v:
+            # several rows of one run (should not happen after dedupe): last one
+            blocks[r.get("seed")][combo] = v[0]
+    values, left_out = [], 0
+    for seed in sorted(blocks, key=_factor_order):
+        block = blocks[seed]
+        if len(block) == len(combos):
+            values.append(math.fsum(block.values()) / len(block))
+        else:
+            left_out += 1
+    seeds_without_value = {r.get("seed") for r in rows} - set(blocks)
+    return values, left_out + len(seeds_without_value)
 
 
 @dataclass(frozen=True)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from rich.markup import escape
+from rich.text import Text
 from rich.tree import Tree
 
 __all__ = ["value_tree"]
@@ -22,6 +23,14 @@ def _label(key: str, value: Any) -> str:
     return f"[bold]{escape(key)}[/]: {text}"
 
 
+def _leaf(markup: str) -> Text:
+    # on a terminal a long value (a signature in hex) folds onto the next
+    # line rather than being cropped at the edge
+    text = Text.from_markup(markup, overflow="fold")
+    text.no_wrap = False  # the console soft-wraps, which would crop a tree line
+    return text
+
+
 def _add(node: Tree, key: str, value: Any) -> None:
     if isinstance(value, dict):
         child = node.add(f"[bold]{escape(key)}[/]")
@@ -32,7 +41,7 @@ def _add(node: Tree, key: str, value: Any) -> None:
         for i, v in enumerate(value):
             _add(child, f"[{i}]", v)
     else:
-        node.add(_label(key, value))
+        node.add(_leaf(_label(key, value)))
 
 
 def value_tree(title: str, value: Any) -> Tree:

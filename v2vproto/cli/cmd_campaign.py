@@ -451,17 +451,30 @@ def _fmt_est(e: Any) -> str:
 
 
 def _print_cells(cells: list[dict[str, Any]], varying: list[str], metrics: list[str], confidence: float) -> None:
+    from rich import box
     from rich.table import Table
 
-    t = Table(title=f"per-cell means ± {confidence:.0%} t-interval half-width", title_justify="left")
+    # Readable at 80 columns: no vertical rules, a header word per line (the
+    # column names of the table and the JSON, split at "_", never cut), the
+    # interval under its mean, rows told apart by shading.
+    t = Table(
+        title=f"per-cell means ± {confidence:.0%} t-interval half-width", title_justify="left",
+        box=box.SIMPLE_HEAD, row_styles=["", "dim"], pad_edge=False, show_edge=False, padding=(0, 1), collapse_padding=True,
+    )
     for f in varying:
-        t.add_column(f)
-    t.add_column("runs", justify="right")
+        t.add_column(_header(f), no_wrap=True)
+    t.add_column("runs", justify="right", no_wrap=True)
     for m in metrics:
-        t.add_column(m, justify="right")
+        t.add_column(_header(m), justify="right", no_wrap=True)
     for c in cells:
-        t.add_row(*[_level(c[f]) for f in varying], str(c["runs"]), *[_fmt_est(c["metrics"][m]) for m in metrics])
+        t.add_row(*[_level(c[f]) for f in varying], str(c["runs"]), *[_fmt_est(c["metrics"][m]).replace(" ", "\n", 1) for m in metrics])
     out.print(t)
+
+
+def _header(name: str) -> str:
+    """A column name on as many lines as it has words (``deadline_miss_rate``
+    is three short lines): narrow columns, and the name whole."""
+    return name.replace("_", "\n")
 
 
 def _level(v: Any) -> str:
@@ -473,25 +486,26 @@ def _level(v: Any) -> str:
 
 
 def _print_comparisons(compared: list[Any], confidence: float, *, strata: bool) -> None:
+    from rich import box
     from rich.table import Table
 
     if not compared:
         return
     t = Table(
         title=f"paired comparisons (B - A, runs matched on seed and every other factor; {confidence:.0%} t-interval)",
-        title_justify="left",
+        title_justify="left", box=box.SIMPLE_HEAD, pad_edge=False, show_edge=False, padding=(0, 1), collapse_padding=True,
     )
     for col in ("factor", "A", "B", "metric"):
-        t.add_column(col)
+        t.add_column(col, overflow="fold")
     if strata:
-        t.add_column("stratum")
-    for col in ("pairs", "mean diff", "interval"):
-        t.add_column(col, justify="right")
+        t.add_column("stratum", overflow="fold")
+    for col in ("pairs", "mean\ndiff", "interval"):
+        t.add_column(col, justify="right", no_wrap=col != "interval")
     for c in compared:
         if c.stratum is not None and not strata:
             continue
         e = c.estimate
-        interval = "-" if e.ci_low is None else f"[{_fmt(e.ci_low)}, {_fmt(e.ci_high)}]"
+        interval = "-" if e.ci_low is None else f"[{_fmt(e.ci_low)},\N{NO-BREAK SPACE}{_fmt(e.ci_high)}]"
         row = [c.factor, _level(c.a), _level(c.b), c.metric]
         if strata:
             row.append("all" if c.stratum is None else " ".join(f"{k}={_level(v)}" for k, v in c.stratum.items()))

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import functools
 import time
 from dataclasses import dataclass
 from collections.abc import Callable, Iterator
@@ -345,6 +346,7 @@ _STYLE = {"ACCEPT": "green", "DEGRADE": "yellow", "REJECT": "red", "ERROR": "bol
 _DROP_ORDER = ("signer", "generated", "lifecycle/fn", "age ms")
 
 
+@functools.cache
 def _console(width: int) -> Any:
     """``out`` on a terminal; for a file or a pipe, a console ``width`` wide,
     so no column is squeezed out (rich assumes 80 columns there)."""
@@ -493,7 +495,7 @@ def _verbose(d: Any) -> None:
         tree_value.update(d.value)
     elif d.value is not None:
         tree_value["value"] = d.value
-    out.print(value_tree(title, tree_value))
+    _console(10_000).print(value_tree(title, tree_value))  # a file or a pipe gets whole lines
 
 
 def _print_summary(doc: dict[str, Any]) -> None:
@@ -504,21 +506,34 @@ def _print_summary(doc: dict[str, Any]) -> None:
 
     inp = doc["input"]
     out.print(f"[bold]{escape(inp['name'])}[/] ({inp['format']}): {doc['frames']} frames" + ("" if doc["verified"] else " [dim](unverified: give --trust for verdicts)[/]"))
-    table = Table(title="per sender")
-    for col in ("sender", "frames", "ACCEPT", "DEGRADE", "REJECT", "UNVERIFIED", "ERROR", "PRR (seq)", "latency p95", "deadline misses", "info age", "main reason"):
-        table.add_column(col, justify="left" if col in ("sender", "main reason") else "right")
+    # Readable at 80 columns: a verdict column only when some sender has
+    # that verdict (ACCEPT and REJECT always), units in the headers, headers
+    # on two lines, a long reason folded onto the next line, never cut.
+    kinds = [
+        k for k in ("ACCEPT", "DEGRADE", "REJECT", "UNVERIFIED", "ERROR")
+        if (doc["verified"] and k in ("ACCEPT", "REJECT")) or any(x["verdicts"][k] for x in doc["senders"])
+    ]
+    reasons = any(k for x in doc["senders"] for k in x["reasons"])
+    from rich import box
+
+    table = Table(title="per sender", box=box.SIMPLE_HEAD, show_edge=False, pad_edge=False, padding=(0, 1), collapse_padding=True)
+    for col in ("sender", "frames", *kinds, "PRR\n(seq)", "latency\np95 ms", "deadline\nmisses", "info\nage ms", *(["main reason"] if reasons else [])):
+        if col == "main reason":
+            table.add_column(col, overflow="fold", min_width=10)
+        else:
+            table.add_column(col, justify="left" if col == "sender" else "right", no_wrap=True)
     for s in doc["senders"]:
         v = s["verdicts"]
         main = next(iter(s["reasons"].items()), ("", 0))
         table.add_row(
             "-" if s["station"] is None else str(s["station"]),
             str(s["frames"]),
-            *(str(v[k]) for k in ("ACCEPT", "DEGRADE", "REJECT", "UNVERIFIED", "ERROR")),
+            *(str(v[k]) for k in kinds),
             fmt(s["prrSequence"]),
-            fmt(s["latencyP95Ms"], " ms"),
+            fmt(s["latencyP95Ms"]),
             str(s["deadlineMisses"]),
-            fmt(s["informationAgeMs"], " ms"),
-            f"{main[0]} ({main[1]})" if main[0] else "",
+            fmt(s["informationAgeMs"]),
+            *([f"{main[0]} ({main[1]})" if main[0] else ""] if reasons else []),
         )
     _console(150).print(table)
     link = doc["link"]

@@ -359,8 +359,13 @@ def run_replay(args: argparse.Namespace) -> int:
         emit_json(doc)
         return status
     table = Table(title=f"{args.trace}: label x verdict" + ("" if result.authenticate else " (authentication disabled)"))
-    for col in ("label", "ACCEPT", "DEGRADE", "REJECT", "as expected", "main reason"):
-        table.add_column(col, justify="left" if col in ("label", "main reason") else "right")
+    # at 80 columns a long label or reason folds onto the next line, whole
+    # (GENERATION_TIME_TOO_FAR_IN_PAST, not GENERATION_TIM...)
+    for col in ("label", "ACCEPT", "DEGRADE", "REJECT", "as\nexpected", "main reason"):
+        if col in ("label", "main reason"):
+            table.add_column(col, overflow="fold", min_width=12 if col == "label" else 16)
+        else:
+            table.add_column(col, justify="right", no_wrap=True)
     for row in doc["byLabel"]:
         main = next(iter(row["reasons"].items()), ("", 0))
         table.add_row(row["label"], str(row["ACCEPT"]), str(row["DEGRADE"]), str(row["REJECT"]), f"{row['expected']}/{row['total']}", f"{main[0]} ({main[1]})")
