@@ -8,12 +8,14 @@ through :data:`err`; machine-readable output (``--json``) is written with
 
 from __future__ import annotations
 
+import contextlib
 import enum
 import json
 import os
 import sys
 import tempfile
 from pathlib import Path
+from collections.abc import Iterator
 from typing import Any, BinaryIO
 
 from rich.console import Console
@@ -25,6 +27,7 @@ __all__ = [
     "ExitCode",
     "emit_json",
     "err",
+    "input_path",
     "open_output",
     "out",
     "read_input",
@@ -83,6 +86,41 @@ def read_input(path: str) -> bytes:
         raise CliError(f"{path}: no such file") from None
     except OSError as exc:
         raise CliError(f"{path}: cannot read ({exc.strerror})") from None
+
+
+#: The most of standard input a command spools to a temporary file (octets):
+#: the file formats that need seeking (MCAP, pcapng) are read from a file.
+STDIN_SPOOL_LIMIT = 16 << 30
+
+
+@contextlib.contextmanager
+def input_path(path: str, what: str = "input") -> Iterator[str]:
+    """A path to read ``path`` from: itself, or for ``-`` a temporary file
+    holding standard input, copied in 1 MiB chunks (constant memory, at
+    most :data:`STDIN_SPOOL_LIMIT` octets) and removed afterwards."""
+    if path != "-":
+        yield path
+        return
+    fd, name = tempfile.mkstemp(prefix="v2v-stdin-", suffix=".part")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            total = 0
+            while True:
+                chunk = sys.stdin.buffer.read(1 << 20)
+                if not chunk:
+                    break
+                total += len(chunk)
+                if total > STDIN_SPOOL_LIMIT:
+                    raise CliError(f"-: standard input is longer than {STDIN_SPOOL_LIMIT:,} octets; give the {what} as a file")
+                fh.write(chunk)
+        if total == 0:
+            raise CliError(f"-: standard input is empty (expected the {what})")
+        yield name
+    finally:
+        try:
+            os.unlink(name)
+        except OSError:
+            pass
 
 
 def open_output(path: str, *, force: bool) -> BinaryIO:

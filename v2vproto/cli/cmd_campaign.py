@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ._common import CliError, ExitCode, emit_json, err, out, progress_bar
+from ._common import CliError, ExitCode, emit_json, err, input_path, out, progress_bar
 
 HELP = "run parameter sweeps (campaigns) and report them with confidence intervals"
 
@@ -113,7 +113,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         epilog=REPORT_EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    rep.add_argument("results", help="results table (CSV) written by v2v campaign run")
+    rep.add_argument("results", help="results table (CSV) written by v2v campaign run, or - for standard input")
     rep.add_argument("--json", action="store_true", help="machine-readable output")
     rep.add_argument("-o", "--output", metavar="DIR", help="write PNG plots into DIR")
     rep.add_argument("--force", action="store_true", help="overwrite existing plots in DIR")
@@ -339,9 +339,10 @@ def run_report(args: argparse.Namespace) -> int:
     if not 0 < args.confidence < 1:
         raise CliError(f"--confidence must be between 0 and 1, got {args.confidence}")
     try:
-        header, rows = read_results(args.results)
+        with input_path(args.results, "results table") as path:
+            header, rows = read_results(path)
     except ResultsError as exc:
-        raise CliError(str(exc)) from None
+        raise CliError(str(exc).replace(path, args.results) if args.results == "-" else str(exc)) from None
     ok = [r for r in rows if r["status"] == "ok"]
     failed = [r for r in rows if r["status"] != "ok"]
     cache: dict[Any, Any] = {}

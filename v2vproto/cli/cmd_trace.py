@@ -14,7 +14,7 @@ from typing import Any, Callable
 from rich.markup import escape
 from rich.table import Table
 
-from ._common import CliError, ExitCode, emit_json, err, open_output, out, progress_bar
+from ._common import CliError, ExitCode, emit_json, err, input_path, open_output, out, progress_bar
 
 HELP = "generate, inspect, replay and convert scenario traces (MCAP)"
 
@@ -74,12 +74,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.set_defaults(func=run_generate)
 
     i = tsub.add_parser("info", help="show a trace's metadata and counts")
-    i.add_argument("trace", help="MCAP trace")
+    i.add_argument("trace", help="MCAP trace, or - for standard input")
     i.add_argument("--json", action="store_true")
     i.set_defaults(func=run_info)
 
     r = tsub.add_parser("replay", help="run the reference station over a trace")
-    r.add_argument("trace", help="MCAP trace")
+    r.add_argument("trace", help="MCAP trace, or - for standard input")
     r.add_argument("--no-auth", action="store_true", help="the ablation: disable authentication (ABL-001)")
     r.add_argument("--deadline-ms", type=int, default=250, help="deadline for the deadline-miss rate (default 250)")
     r.add_argument("--workers", type=int, default=0, help="processes over receiver partitions; 0 = all cores (default), 1 = serial")
@@ -100,7 +100,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "  v2v trace export t.mcap --format foxglove -o t-foxglove.mcap   for Foxglove (Map, 3D, Log panels)\n",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    e.add_argument("trace", help="MCAP trace")
+    e.add_argument("trace", help="MCAP trace, or - for standard input")
     e.add_argument("-o", "--output", required=True, help="output .pcapng (labels as comments), .pcap, or .mcap (Foxglove)")
     e.add_argument("--format", choices=("pcap", "pcapng", "foxglove"), help="default: from the suffix (.mcap: foxglove)")
     e.add_argument("--force", action="store_true")
@@ -108,7 +108,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     e.set_defaults(func=run_export)
 
     m = tsub.add_parser("import", help="import a pcapng written by 'v2v trace export' into a trace")
-    m.add_argument("capture", help="pcapng file")
+    m.add_argument("capture", help="pcapng file, or - for standard input")
     m.add_argument("-o", "--output", required=True, help="output MCAP trace")
     m.add_argument("--metadata-from", metavar="TRACE", help="take the trace metadata from this MCAP trace (for a plain pcap)")
     m.add_argument("--force", action="store_true")
@@ -121,7 +121,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Replay each trace with authentication and without (the ablation) and tabulate invalid "
         "messages rejected and bad accepts. Without TRACE arguments, generates the traces itself.",
     )
-    t.add_argument("traces", nargs="*", help="MCAP traces (default: generate spoof/replay/mixed x 50/150 veh/km²)")
+    t.add_argument("traces", nargs="*", help="MCAP traces, - for one on standard input (default: generate spoof/replay/mixed x 50/150 veh/km²)")
     t.add_argument("--duration", type=float, default=10.0, help="seconds per generated trace (default 10)")
     t.add_argument("--aircraft", type=int, default=40, help="aircraft per generated trace (default 40)")
     t.add_argument("--rate", type=float, default=0.1, help="fault rate of generated traces (default 0.1)")
@@ -281,8 +281,8 @@ def run_generate(args: argparse.Namespace) -> int:
 def run_info(args: argparse.Namespace) -> int:
     from ..traces import read_metadata
 
-    with _translate():
-        meta, summary, stats = read_metadata(args.trace)
+    with input_path(args.trace, "trace") as path, _translate():
+        meta, summary, stats = read_metadata(path)
     doc = {"trace": args.trace, "metadata": meta, "summary": summary, "statistics": stats}
     if args.json:
         emit_json(doc)
@@ -339,16 +339,17 @@ def run_replay(args: argparse.Namespace) -> int:
     from ..perf import default_workers
 
     workers = args.workers or default_workers()
-    if workers == 1:
-        result = _replay(args.trace, not args.no_auth, args.deadline_ms, not args.no_verify_memo)
-    else:
-        from ..perf import replay_parallel
+    with input_path(args.trace, "trace") as path:
+        if workers == 1:
+            result = _replay(path, not args.no_auth, args.deadline_ms, not args.no_verify_memo)
+        else:
+            from ..perf import replay_parallel
 
-        with _translate(), err.status(f"replaying on {workers} processes" + ("" if not args.no_auth else " (no auth)")):
-            result = replay_parallel(
-                [args.trace], workers=workers, authenticate=not args.no_auth, deadline_ms=args.deadline_ms,
-                verify_memo=not args.no_verify_memo,
-            )
+            with _translate(), err.status(f"replaying on {workers} processes" + ("" if not args.no_auth else " (no auth)")):
+                result = replay_parallel(
+                    [path], workers=workers, authenticate=not args.no_auth, deadline_ms=args.deadline_ms,
+                    verify_memo=not args.no_verify_memo,
+                )
     doc = result.to_dict()
     doc["trace"] = args.trace
     # chunks that failed their checks were skipped: the figures miss their frames [DEC-041]
@@ -409,13 +410,16 @@ def run_export(args: argparse.Namespace) -> int:
     from ..traces import read_metadata
     from ..traces.pcap import export_capture
 
-    with _translate():
-        read_metadata(args.trace)
-    if args.format == "foxglove" or (args.format is None and Path(args.output).suffix.lower() == ".mcap"):
-        return _export_foxglove(args)
-    _check_output(args.output, args.force)
-    with _removed_on_failure(args.output), _translate():
-        n = export_capture(args.trace, args.output, format=args.format)
+    foxglove = args.format == "foxglove" or (args.format is None and Path(args.output).suffix.lower() == ".mcap")
+    if not foxglove:
+        _check_output(args.output, args.force)
+    with input_path(args.trace, "trace") as path:
+        with _translate():
+            read_metadata(path)
+        if foxglove:
+            return _export_foxglove(args, path)
+        with _removed_on_failure(args.output), _translate():
+            n = export_capture(path, args.output, format=args.format)
     if args.json:
         emit_json({"trace": args.trace, "output": args.output, "frames": n})
     else:
@@ -423,16 +427,16 @@ def run_export(args: argparse.Namespace) -> int:
     return int(ExitCode.OK)
 
 
-def _export_foxglove(args: argparse.Namespace) -> int:
+def _export_foxglove(args: argparse.Namespace, trace: str) -> int:
     from ..foxglove import FoxgloveError, export_trace
 
     if args.output == "-":
         raise CliError("a Foxglove export is written to a file, not standard output")
-    if Path(args.output).resolve() == Path(args.trace).resolve():
+    if Path(args.output).resolve() == Path(trace).resolve():
         raise CliError(f"{args.output}: is the input trace")
     with _translate(), _progress("exporting", None) as bar:
         try:
-            got = export_trace(args.trace, args.output, force=args.force, progress=lambda n: bar(n, None))
+            got = export_trace(trace, args.output, force=args.force, progress=lambda n: bar(n, None))
         except FoxgloveError as exc:
             raise CliError(str(exc)) from None
     if args.json:
@@ -453,11 +457,11 @@ def run_import(args: argparse.Namespace) -> int:
     if args.metadata_from:
         with _translate():
             meta = read_metadata(args.metadata_from)[0]
-    if not Path(args.capture).is_file():
+    if args.capture != "-" and not Path(args.capture).is_file():
         raise CliError(f"{args.capture}: no such file")
     _check_output(args.output, args.force)
-    with _removed_on_failure(args.output), _translate():
-        n = import_capture(args.capture, args.output, metadata=meta)
+    with input_path(args.capture, "capture") as path, _removed_on_failure(args.output), _translate():
+        n = import_capture(path, args.output, metadata=meta)
     if args.json:
         emit_json({"capture": args.capture, "output": args.output, "frames": n})
     else:
@@ -504,7 +508,11 @@ def run_integrity(args: argparse.Namespace) -> int:
 
     paths = list(args.traces)
     generated = not paths
+    if paths.count("-") > 1:
+        raise CliError("-: standard input can hold one trace, given twice")
     with contextlib.ExitStack() as stack:
+        if "-" in paths:
+            paths[paths.index("-")] = stack.enter_context(input_path("-", "trace"))
         if generated:  # the traces live only as long as this block
             tmp = stack.enter_context(tempfile.TemporaryDirectory(prefix="v2v-integrity-"))
             with _translate():
@@ -524,6 +532,9 @@ def run_integrity(args: argparse.Namespace) -> int:
     if generated:
         for row in rows:
             row["trace"] = None
+    else:  # the names given (- for standard input), not a spool file's
+        for row, name in zip(rows, args.traces):
+            row["trace"] = name
     failed = any(row["authBadAccepts"] for row in rows)
     if args.json:
         emit_json({"rows": rows, "ok": not failed})
