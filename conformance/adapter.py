@@ -369,6 +369,9 @@ class TcpIut(Iut):
             if not chunk:
                 raise IutCrashed("adapter closed the connection")
             self._buf += chunk
+            if b"\n" not in self._buf and len(self._buf) > MAX_LINE:
+                self._buf = b""
+                raise IutFailure(f"response line longer than {MAX_LINE} octets", "IUT-040")
         line, _, self._buf = self._buf.partition(b"\n")
         return line + b"\n"
 

@@ -137,3 +137,39 @@ def test_an_adapter_that_exits_at_once_leaves_no_thread_traceback(tmp_path):
         proc = v2v("conformance", "run", "--iut", f"{sys.executable} {script}", "-k", "SEC-030-a")
         assert proc.returncode == 2 and "bye" in proc.stderr
         assert "Exception in thread" not in proc.stderr and "PyMemoryView" not in proc.stderr, proc.stderr[-2000:]
+
+
+@pytest.mark.rule("IUT-040")
+def test_a_tcp_adapter_sending_an_endless_line_is_bounded():
+    import socket
+    import threading
+
+    from conformance.adapter import IutFailure, TcpIut
+
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(1)
+    port = server.getsockname()[1]
+
+    def serve() -> None:
+        conn, _ = server.accept()
+        conn.recv(65536)
+        try:
+            chunk = b"x" * (1 << 20)
+            for _ in range(MAX_LINE // len(chunk) + 8):  # a line with no end, past the limit
+                conn.sendall(chunk)
+        except OSError:
+            pass
+        finally:
+            conn.close()
+
+    t = threading.Thread(target=serve, daemon=True)
+    t.start()
+    iut = TcpIut("127.0.0.1", port, request_timeout=60)
+    try:
+        with pytest.raises(IutFailure, match="longer than"):
+            iut.start()
+    finally:
+        iut.close()
+        server.close()
+        t.join(timeout=10)

@@ -223,3 +223,16 @@ def test_the_example_vendor_adapter_passes(tmp_path):
     run = run_cases(catalog(), ProcessIut([sys.executable, str(adapter)], cwd=str(tmp_path), env=env()), configure=configure_for, tx_checker=tx_checker)
     bad = [(r.case_id, r.verdict.value, r.message) for r in run.results if r.verdict is not Verdict.PASS]
     assert bad == []
+
+
+def test_the_readme_example_adapter_runs_from_any_directory(tmp_path):
+    # the README's command, from a directory that is not the checkout and
+    # without the checkout on PYTHONPATH (the installed package is enough)
+    e = {k: v for k, v in env().items() if k != "PYTHONPATH"}
+    cmd = [sys.executable, "-m", "v2vproto.cli", "conformance", "run", "--iut", f"{sys.executable} -m conformance.examples.adapter_example", "-k", "SEC-030-a", "-k", "RPL-001-a"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=e, cwd=tmp_path, timeout=300)
+    assert proc.returncode == 0 and "PASSED: 2 cases" in proc.stdout, proc.stdout[-2000:] + proc.stderr[-2000:]
+    copy = subprocess.run([sys.executable, "-m", "conformance.examples.adapter_example", "--print-source"], capture_output=True, text=True, env=e, cwd=tmp_path, timeout=60)
+    (tmp_path / "my_adapter.py").write_text(copy.stdout)
+    proc = subprocess.run([*cmd[:6], f"{sys.executable} my_adapter.py", *cmd[7:]], capture_output=True, text=True, env=e, cwd=tmp_path, timeout=300)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]

@@ -10,9 +10,13 @@ receive, timers, queries, transmit) with calls into your own code.  Without
 a congestion-aware send queue, drop ``tx.congestion`` from the capabilities
 (its cases are then UNSUPPORTED) and the scheduler calls.
 
-Run the suite against it:
+Run the suite against it, from any directory (the module ships with the
+package; from a checkout's root the file path works too):
 
-    v2v conformance run --iut "python conformance/examples/adapter_example.py"
+    v2v conformance run --iut "python -m conformance.examples.adapter_example"
+
+To start your own, copy it: ``python -m conformance.examples.adapter_example
+--print-source > my_adapter.py``.
 
 Rules an adapter must keep (the spec has the details):
 
@@ -210,4 +214,8 @@ def main() -> int:
 
 
 if __name__ == "__main__":
+    if sys.argv[1:] == ["--print-source"]:  # a copy to start your own adapter from
+        with open(__file__, encoding="utf-8") as fh:
+            sys.stdout.write(fh.read())
+        sys.exit(0)
     sys.exit(main())
