@@ -173,6 +173,8 @@ def run_cases(
     except IutFailure as exc:
         if require_start:
             iut.close()
+            if stop is not None:
+                stop.set()  # the other shards of a parallel run stop too
             raise
         start_error = str(exc)
     hello = iut.hello or {}

@@ -59,7 +59,11 @@ examples:
   v2v campaign report my.csv --compare fault:none:spoof --compare auth:true:false
 
 Paired comparisons match runs on the seed and every other factor and report
-the mean of the differences B - A with its t interval.  Unasked, the report
+the mean of the differences B - A with its t interval.  Tables and plots
+share one aggregation whose replicates are the seeds: a plot's point that
+pools other factors (authentication on and off, say) averages each seed's
+runs over them first, never counting them as independent runs [CMP-007].
+The results table can come from standard input (-).  Unasked, the report
 compares authentication on versus off and the lowest impairment class with
 each other one, when the table has them.
 """
