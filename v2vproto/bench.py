@@ -499,6 +499,7 @@ def run_bench(
 
     t_start = time.perf_counter()
     say = progress or (lambda s: None)
+    machine = machine_info()  # before pinning: the cores this process may use
     core, affinity = _pin_one_core()
     min_s = 0.3 if quick else 2.0
     n = 200 if quick else 1000
@@ -506,7 +507,7 @@ def run_bench(
     # Python / cryptography / OpenSSL versions, load average at the start
     # and at the end, and the OpenSSL verify rate every ratio is taken against
     env = {
-        **machine_info(),
+        **machine,
         "python": platform.python_version(),
         "implementation": platform.python_implementation(),
         "machine": platform.machine(),
