@@ -238,6 +238,8 @@ class ReferenceIut:
                 self.scheduler.observe_load(req["cbr"], req["time"])
             except ValueError as exc:
                 raise IutError("BAD_REQUEST", f"trigger.cbr: {exc}") from None
+        if not isinstance(req.get("queue", False), bool):
+            raise IutError("BAD_REQUEST", "trigger.queue: expected a boolean [IUT-050]")
         if req["action"] == "transmit":  # what the scheduler sends now [CNG-030]..[CNG-032]
             before = len(self.scheduler.dropped)
             frames = self.scheduler.transmit(req["time"])

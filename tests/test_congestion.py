@@ -322,3 +322,20 @@ def test_the_congestion_campaign_task_pairs_off_and_on(tmp_path):
     assert row["cbr_mean_on"] < row["cbr_mean_off"]
     assert row["d_prr"] == pytest.approx(row["prr_on"] - row["prr_off"])
     assert "link" in cell.key and "/congestion/" not in cell.key and cell.key.startswith("congestion/")
+
+
+@pytest.mark.rule("IUT-050")
+@pytest.mark.rule("CNG-010")
+def test_bad_congestion_fields_are_refused_naming_the_field():
+    from conformance.cases import catalog, configure_for
+    from conformance.iut import ReferenceIut
+
+    iut = ReferenceIut()
+    case = next(c for c in catalog() if c.id == "CNG-020-a")
+    assert iut.handle({"id": 1, "op": "configure", **configure_for(case)})["ok"]
+    state = case.steps[0].fields["state"]
+    for field, value, word in (("cbr", 2, "trigger.cbr"), ("cbr", "high", "trigger.cbr"), ("queue", "yes", "trigger.queue")):
+        answer = iut.handle({"id": 2, "op": "trigger", "time": T0, "action": "beacon", "state": state, field: value})
+        assert not answer["ok"] and answer["error"]["code"] == "BAD_REQUEST" and word in answer["error"]["message"]
+    answer = iut.handle({"id": 3, "op": "trigger", "time": T0, "action": "transmit"})
+    assert answer == {"id": 3, "ok": True, "frames": [], "dropped": 0}
