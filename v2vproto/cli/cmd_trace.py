@@ -24,6 +24,10 @@ Scenario traces (spec/traces.md): N aircraft at a target density beaconing at
 contingency with a hazard zone), seen by one receiving aircraft through the
 link model (impairment class N0..N3, effective range), with injected faults;
 every received frame carries a ground-truth label and the expected verdict.
+--scenario also names the scenario families (context-update with the context
+classes C0..C3, nav-integrity, degraded-observability, intruder-burst,
+mixed-equipage, pad-jitter); their replays report what the spec requires of
+each stressed frame and, for context updates, the awareness figures.
 """
 
 EPILOG = """\

@@ -302,7 +302,7 @@ class HazardTable:
             ogen_hdr = parse_envelope(bytes(relay["originFrame"])).generation_time
         except EnvelopeError:
             ogen_hdr = None
-        if ogen_hdr is not None and key[0] == relay["originator"]:
+        if ogen_hdr is not None:
             rule = self.superseded(self._entries.get(key), ogen_hdr)
             if rule == "HAZ-009":
                 raise _Refused(Reason.REPLAYED_SPDU, rule, "this hazard revision is known already")
