@@ -1,28 +1,30 @@
 """The Foxglove export (``v2v trace export --format foxglove``) [TRC-080]..[TRC-084]:
-read back with the mcap library's reader, every message validated with the
-jsonschema library against the published Foxglove schema its channel names."""
+read back with the mcap library's reader, every message parsed with the
+protobuf schema its channel names (the FileDescriptorSet the file carries,
+which must be the one Foxglove's own SDK publishes), and encoded exactly as
+the SDK's own message classes encode it."""
 
 from __future__ import annotations
 
-import hashlib
 import json
 import re
 from collections import Counter
 from pathlib import Path
 from typing import Any
 
-import jsonschema
+import foxglove.messages as sdk
 import pytest
+from google.protobuf.message import DecodeError
+from google.protobuf.unknown_fields import UnknownFieldSet
 from mcap.reader import make_reader
 
 from v2vproto.cli import main
 from v2vproto.codec import decode_pdu
-from v2vproto.foxglove import SCHEMA_FILES, FoxgloveWriter, schema_data
+from v2vproto.foxglove import SCHEMA_NAMES, FoxgloveWriter, SchemaError, encode, message_class, to_plain
 from v2vproto.security.envelope import parse_envelope
 from v2vproto.traces import FaultConfig, ScenarioConfig, TraceConfig, generate_trace, iter_trace
 from v2vproto.traces.replay import replay_trace
 
-SCHEMA_DIR = Path(__file__).resolve().parent.parent / "v2vproto" / "foxglove" / "schemas"
 TOPIC_SCHEMA = [
     (re.compile(r"/v2v/aircraft/\d+/fix"), "foxglove.LocationFix"),
     (re.compile(r"/v2v/scene"), "foxglove.SceneUpdate"),
@@ -53,43 +55,50 @@ def exported(trace: Path) -> tuple[Path, dict[str, Any]]:
     return out, json.loads(buf.getvalue())
 
 
-def _read(path: Path) -> tuple[Any, list[tuple[Any, Any, Any]]]:
+def _no_unknown_fields(msg: Any) -> bool:
+    """No field the schema does not define, at any depth."""
+    if len(UnknownFieldSet(msg)):
+        return False
+    for field, value in msg.ListFields():
+        if field.message_type is not None:
+            values = value if isinstance(value, (list, tuple)) or hasattr(value, "add") else [value]
+            if not all(_no_unknown_fields(v) for v in values):
+                return False
+    return True
+
+
+def _read(path: Path) -> tuple[Any, list[tuple[Any, Any, Any, dict[str, Any]]]]:
+    """The summary and every message, parsed with the schema the file itself
+    carries for its channel (and checked to be that schema's canonical form)."""
+    classes: dict[int, Any] = {}
+    out = []
     with path.open("rb") as fh:
         reader = make_reader(fh)
         summary = reader.get_summary()
-        messages = list(reader.iter_messages(log_time_order=False))  # file order
-    return summary, messages
-
-
-def _strict(schema: Any) -> Any:
-    """The schema with ``additionalProperties: false`` on every object that
-    lists its properties: our messages must use only the names Foxglove
-    defines (the published files allow extras, which would hide a typo)."""
-    if isinstance(schema, dict):
-        out = {k: _strict(v) for k, v in schema.items()}
-        if out.get("type") == "object" and "properties" in out:
-            out.setdefault("additionalProperties", False)
-        return out
-    if isinstance(schema, list):
-        return [_strict(v) for v in schema]
-    return schema
+        for schema, channel, message in reader.iter_messages(log_time_order=False):  # file order
+            cls = classes.get(schema.id)
+            if cls is None:
+                cls = classes[schema.id] = message_class(schema.name, schema.data)
+            msg = cls.FromString(message.data)
+            assert _no_unknown_fields(msg), (schema.name, message.data.hex())
+            assert msg.SerializeToString() == message.data
+            out.append((schema, channel, message, to_plain(msg)))
+    return summary, out
 
 
 @pytest.mark.rule("TRC-080", "TRC-081")
-def test_channels_name_the_published_foxglove_schemas(exported: tuple[Path, dict[str, Any]]) -> None:
+def test_channels_name_foxglove_schemas_as_the_sdk_publishes_them(exported: tuple[Path, dict[str, Any]]) -> None:
     out, _ = exported
     summary, _messages = _read(out)
     names = {s.name for s in summary.schemas.values()}
-    assert names == set(SCHEMA_FILES)
+    assert names == set(SCHEMA_NAMES)
     for s in summary.schemas.values():
-        assert s.encoding == "jsonschema"
-        # the published file, verbatim (its digest pinned beside it)
-        assert s.data == (SCHEMA_DIR / SCHEMA_FILES[s.name][0]).read_bytes() == schema_data(s.name)
-        assert hashlib.sha256(s.data).hexdigest() == SCHEMA_FILES[s.name][1]
-        assert json.loads(s.data)["title"] == s.name
+        assert s.encoding == "protobuf"
+        published = getattr(sdk, s.name.removeprefix("foxglove.")).get_schema()
+        assert (published.name, published.encoding, bytes(published.data)) == (s.name, "protobuf", s.data)
     topics = set()
     for ch in summary.channels.values():
-        assert ch.message_encoding == "json"
+        assert ch.message_encoding == "protobuf"
         want = next(name for pattern, name in TOPIC_SCHEMA if pattern.fullmatch(ch.topic))
         assert summary.schemas[ch.schema_id].name == want, ch.topic
         topics.add(ch.topic)
@@ -98,42 +107,60 @@ def test_channels_name_the_published_foxglove_schemas(exported: tuple[Path, dict
 
 
 @pytest.mark.rule("TRC-081", "TRC-083")
-def test_every_message_validates_against_the_schema_it_names_and_log_times_are_in_order(exported: tuple[Path, dict[str, Any]]) -> None:
+def test_every_message_parses_with_the_schema_it_names_and_log_times_are_in_order(exported: tuple[Path, dict[str, Any]]) -> None:
     out, doc = exported
-    summary, messages = _read(out)
-    validators = {}
-    for sid, s in summary.schemas.items():
-        schema = json.loads(s.data)
-        jsonschema.Draft202012Validator.check_schema(schema)
-        validators[sid] = (jsonschema.Draft202012Validator(schema), jsonschema.Draft202012Validator(_strict(schema)))
+    summary, messages = _read(out)  # parses and checks every message
     last = -1
     per_schema: Counter[str] = Counter()
-    for schema, channel, message in messages:
-        value = json.loads(message.data)
-        loose, strict = validators[schema.id]
-        loose.validate(value)
-        strict.validate(value)
+    for schema, _channel, message, _value in messages:
         assert message.log_time >= last
         last = message.log_time
         per_schema[schema.name] += 1
     assert len(messages) == doc["messages"] == summary.statistics.message_count
-    assert set(per_schema) == set(SCHEMA_FILES)
+    assert set(per_schema) == set(SCHEMA_NAMES)
 
 
-@pytest.mark.rule("TRC-080")
-def test_a_broken_message_fails_its_schema(exported: tuple[Path, dict[str, Any]]) -> None:
-    # the validation above can fail: a LocationFix without its covariance type,
-    # a Log with a level Foxglove does not define
+@pytest.mark.rule("TRC-081")
+def test_messages_are_encoded_as_the_sdks_own_classes_encode_them(exported: tuple[Path, dict[str, Any]]) -> None:
+    # an encoder independent of ours: foxglove-sdk's message classes
     out, _ = exported
-    summary, messages = _read(out)
-    fix = next(json.loads(m.data) for s, _c, m in messages if s.name == "foxglove.LocationFix")
-    log = next(json.loads(m.data) for s, _c, m in messages if s.name == "foxglove.Log")
-    del fix["position_covariance_type"]
-    log["level"] = 9
-    with pytest.raises(jsonschema.ValidationError):
-        jsonschema.validate(fix, json.loads(schema_data("foxglove.LocationFix")))
-    with pytest.raises(jsonschema.ValidationError):
-        jsonschema.validate(log, json.loads(schema_data("foxglove.Log")))
+    _summary, messages = _read(out)
+    logs = [(m, v) for s, _c, m, v in messages if s.name == "foxglove.Log"][:200]
+    levels = {int(level): level for level in (sdk.LogLevel.Info, sdk.LogLevel.Warning, sdk.LogLevel.Error)}
+    for message, v in logs:
+        theirs = sdk.Log(
+            timestamp=sdk.Timestamp(sec=v["timestamp"]["sec"], nsec=v["timestamp"]["nsec"]),
+            level=levels[v["level"]], message=v["message"], name=v["name"], file=v["file"], line=v["line"],
+        )
+        assert theirs.encode() == message.data
+    transforms = [(m, v) for s, _c, m, v in messages if s.name == "foxglove.FrameTransform"][:200]
+    assert transforms
+    for message, v in transforms:
+        theirs = sdk.FrameTransform(
+            timestamp=sdk.Timestamp(sec=v["timestamp"]["sec"], nsec=v["timestamp"]["nsec"]),
+            parent_frame_id=v["parent_frame_id"], child_frame_id=v["child_frame_id"],
+            translation=sdk.Vector3(**v["translation"]), rotation=sdk.Quaternion(**v["rotation"]),
+        )
+        assert theirs.encode() == message.data
+
+
+@pytest.mark.rule("TRC-081")
+def test_a_message_that_does_not_fit_its_schema_is_refused(exported: tuple[Path, dict[str, Any]]) -> None:
+    # the checks above can fail: a misspelled field, a Log level Foxglove does
+    # not define, a wrong kind of value; and cut bytes do not parse
+    out, _ = exported
+    _summary, messages = _read(out)
+    fix = next(v for s, _c, _m, v in messages if s.name == "foxglove.LocationFix")
+    log_schema, _c, log_message, log = next((s, c, m, v) for s, c, m, v in messages if s.name == "foxglove.Log")
+    encode("foxglove.LocationFix", fix)  # as read back: fits
+    with pytest.raises(SchemaError, match=r"foxglove\.LocationFix\.position_covarianse_type: .*no field"):
+        encode("foxglove.LocationFix", {**{k: v for k, v in fix.items() if k != "position_covariance_type"}, "position_covarianse_type": 1})
+    with pytest.raises(SchemaError, match=r"foxglove\.Log\.level: 9 is not a value"):
+        encode("foxglove.Log", {**log, "level": 9})
+    with pytest.raises(SchemaError, match=r"foxglove\.Log\.message: expected a string"):
+        encode("foxglove.Log", {**log, "message": 5})
+    with pytest.raises(DecodeError):
+        message_class(log_schema.name, log_schema.data).FromString(log_message.data[:-3])
 
 
 def _genuine_beacons(trace: Path) -> dict[tuple[int, int, int], tuple[int, int]]:
@@ -155,10 +182,9 @@ def test_positions_come_only_from_accepted_frames_once_per_transmission(trace: P
     _summary, messages = _read(out)
     genuine = _genuine_beacons(trace)
     fixes = []
-    for schema, channel, message in messages:
+    for schema, channel, _message, v in messages:
         if schema.name != "foxglove.LocationFix":
             continue
-        v = json.loads(message.data)
         meta = {kv["key"]: kv["value"] for kv in v["metadata"]}
         sid, seq = int(meta["stationId"]), int(meta["sequence"])
         assert channel.topic == f"/v2v/aircraft/{sid}/fix"
@@ -178,7 +204,7 @@ def test_positions_come_only_from_accepted_frames_once_per_transmission(trace: P
 def test_every_verdict_is_a_log_line_at_its_level(trace: Path, exported: tuple[Path, dict[str, Any]]) -> None:
     out, doc = exported
     _summary, messages = _read(out)
-    logs = [json.loads(m.data) for s, _c, m in messages if s.name == "foxglove.Log"]
+    logs = [v for s, _c, _m, v in messages if s.name == "foxglove.Log"]
     result = replay_trace(trace, verify_memo=False)
     assert len(logs) == doc["frames"] == result.frames
     outcomes = Counter()
@@ -200,8 +226,7 @@ def test_the_scene_has_aircraft_intents_and_a_hazard_zone_that_goes(exported: tu
     aircraft = set()
     with_intent = 0
     frames = set()
-    for schema, _channel, message in messages:
-        v = json.loads(message.data)
+    for schema, _channel, message, v in messages:
         if schema.name == "foxglove.FrameTransform":
             assert v["parent_frame_id"] == "map"
             frames.add(v["child_frame_id"])

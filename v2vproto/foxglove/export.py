@@ -1,8 +1,8 @@
 """Write what the receivers of a trace heard as an MCAP that Foxglove shows
 (spec/traces.md [TRC-080]..[TRC-084]).
 
-Channels (JSON messages, each with the published Foxglove JSON schema it
-names, :mod:`.schemas`)::
+Channels (protobuf messages, each with the Foxglove schema it names as
+foxglove-sdk publishes it, :mod:`.schemas`)::
 
     /v2v/aircraft/<id>/fix   foxglove.LocationFix     one per authentic beacon (Map panel)
     /v2v/scene               foxglove.SceneUpdate     aircraft, intent waypoints, hazard zones (3D panel)
@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import contextlib
 import heapq
-import json
 import os
 import tempfile
 from collections.abc import Callable
@@ -52,7 +51,7 @@ from .messages import (
     log_message,
     scene_update,
 )
-from .schemas import MESSAGE_ENCODING, SCHEMA_ENCODING, schema_data
+from .schemas import MESSAGE_ENCODING, SCHEMA_ENCODING, encode, schema_data
 
 __all__ = ["FoxgloveError", "FoxgloveExporter", "FoxgloveWriter", "TOPICS", "export_trace"]
 
@@ -90,7 +89,7 @@ class FoxgloveError(Exception):
 
 
 class FoxgloveWriter:
-    """An MCAP writer for Foxglove's JSON schemas, written atomically.
+    """An MCAP writer for Foxglove's schemas, written atomically.
 
     ``write(topic, schema_name, log_ns, message)`` registers the schema and
     the channel on first use; ``close()`` writes the summary and renames the
@@ -137,7 +136,7 @@ class FoxgloveWriter:
 
     def write(self, topic: str, schema_name: str, log_ns: int, message: dict[str, Any], publish_ns: int | None = None) -> None:
         cid = self._channel(topic, schema_name)
-        data = json.dumps(message, separators=(",", ":"), allow_nan=False).encode()
+        data = encode(schema_name, message)  # SchemaError names a field the schema lacks
         self._n += 1
         heapq.heappush(self._heap, (int(log_ns), self._n, cid, data, int(log_ns if publish_ns is None else publish_ns)))
         if len(self._heap) > _REORDER_LIMIT:

@@ -1,5 +1,6 @@
-"""Foxglove messages of decoded v2vproto values (plain dicts in the JSON form
-of Foxglove's schemas, spec/traces.md [TRC-082]).
+"""Foxglove messages of decoded v2vproto values (plain dicts in the field
+names of Foxglove's schemas, encoded by :func:`.schemas.encode`;
+spec/traces.md [TRC-082]).
 
 Units: the protocol's positions are 1e-7 degree and 0.01 m (spec/messages.md),
 velocities 0.01 m/s, headings 0.1 degree clockwise from north, accuracies
