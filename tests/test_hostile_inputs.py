@@ -94,10 +94,15 @@ def _peak_rss_mib(*argv: str) -> tuple[int, float, str]:
 
 
 @pytest.fixture(scope="module")
-def meta(tmp_path_factory: pytest.TempPathFactory) -> dict:
+def small_trace(tmp_path_factory: pytest.TempPathFactory) -> Path:
     path = tmp_path_factory.mktemp("hostile") / "t.mcap"
     generate_trace(TraceConfig(scenario=ScenarioConfig(n_aircraft=4, duration_s=1, seed=2), receivers=1), path)
-    return read_metadata(path)[0]
+    return path
+
+
+@pytest.fixture(scope="module")
+def meta(small_trace: Path) -> dict:
+    return read_metadata(small_trace)[0]
 
 
 # -- MCAP [DEC-041] -----------------------------------------------------------------
@@ -122,17 +127,19 @@ def _lz4_bomb() -> bytes:
 @pytest.mark.slow
 @pytest.mark.rule("DEC-040", "DEC-041")
 @pytest.mark.parametrize("bomb", ["zstd-declared", "zstd-undeclared", "lz4"])
-def test_a_decompression_bomb_costs_bounded_memory(tmp_path: Path, meta: dict, bomb: str) -> None:
+def test_a_decompression_bomb_costs_bounded_memory(tmp_path: Path, small_trace: Path, meta: dict, bomb: str) -> None:
     data = _lz4_bomb() if bomb == "lz4" else _zstd_bomb(bomb == "zstd-declared")
     assert len(data) < 4 << 20  # a small file ...
     path = tmp_path / f"{bomb}.mcap"
     # ... whose chunk declares 64 KiB, and whose data says (or would give) 512 MiB
     _hostile_trace(path, _chunk(b"", bomb.split("-")[0], data, usize=64 << 10, crc=0), meta)
-    for command in (["decode", str(path), "--json"], ["trace", "replay", str(path), "--json"]):
-        rc, peak, err = _peak_rss_mib(*command)
+    for command in (["decode", "--json"], ["trace", "replay", "--json"]):
+        _, base, _ = _peak_rss_mib(*command[:-1], str(small_trace), command[-1])  # the tool's own
+        rc, peak, err = _peak_rss_mib(*command[:-1], str(path), command[-1])
         assert rc == 1, err  # read, the chunk skipped with a warning, and the run fails
         assert "its records are skipped" in err
-        assert peak < MEMORY_BUDGET / (1 << 20), f"{command[0]}: peak {peak:.0f} MiB"
+        # the budget over the tool's own; unbounded, the bomb alone is 512 MiB
+        assert peak - base < MEMORY_BUDGET / (1 << 20) / 2, f"{command[0]}: peak {peak:.0f} MiB, {base:.0f} MiB on a small trace"
 
 
 @pytest.mark.rule("DEC-041")

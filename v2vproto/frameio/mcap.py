@@ -516,7 +516,8 @@ def _iter_messages(
                 buf = _decompress(compression, data, usize)
                 del data
                 if len(buf) != usize:
-                    raise _Corrupt(f"it decompresses to {'more than' if len(buf) > usize else len(buf)} octets, not the {usize} it declares")
+                    got = f"more than {usize}" if len(buf) > usize else str(len(buf))
+                    raise _Corrupt(f"it decompresses to {got} octets, not the {usize} it declares")
                 if crc and zlib.crc32(buf) != crc:
                     raise _Corrupt(f"CRC mismatch (declared {crc:08x}, computed {zlib.crc32(buf):08x})")
             except _Corrupt as exc:
