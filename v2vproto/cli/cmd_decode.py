@@ -540,7 +540,7 @@ def _print_summary(doc: dict[str, Any]) -> None:
     v = doc["verdicts"]
     out.print("verdicts                   " + ", ".join(f"{k} {n}" for k, n in v.items() if n or k in ("ACCEPT", "REJECT")))
     if doc.get("foreign"):
-        out.print(f"foreign traffic            {doc['foreign']} frame(s) of other 1609.2 applications (not counted as errors) \\[DEC-016]")
+        out.print(f"foreign traffic            {doc['foreign']} (other applications, not errors) \\[DEC-016]")
     if doc["reasons"]:
         out.print("reasons                    " + ", ".join(f"{k} {n}" for k, n in list(doc["reasons"].items())[:8]))
     out.print(f"PRR                        {fmt(link['prrSequence'])} (from sequence gaps)")
