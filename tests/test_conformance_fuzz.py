@@ -21,7 +21,10 @@ ROOT = Path(__file__).resolve().parent.parent
 #: Faults of the transmit side: the fuzzer only sends frames, so it cannot see them.
 TRANSMIT_ONLY = {"beacon-sequence-stuck", "always-digest"}
 #: What the fuzzer must report for each receive-side fault.
-EXPECTED = {name: "accepted-invalid" for name in faulty.FAULTS if name not in TRANSMIT_ONLY}
+#: Faults in relayed hazards: the fuzzer sends no relays (spec/hazards.md); the
+#: hazard cases of ``v2v conformance run`` catch them (tests/test_hazard_relays.py).
+RELAY_ONLY = {"accepts-stale-relays", "relay-origin-unchecked"}
+EXPECTED = {name: "accepted-invalid" for name in faulty.FAULTS if name not in TRANSMIT_ONLY | RELAY_ONLY}
 EXPECTED["commitments-never-expire"] = "missed-expiry"  # every late frame is stale anyway [RLV-005]
 COUNT = 200
 
