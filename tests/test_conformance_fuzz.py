@@ -20,8 +20,12 @@ from conformance.iut import ReferenceIut
 ROOT = Path(__file__).resolve().parent.parent
 #: Faults of the transmit side: the fuzzer only sends frames, so it cannot see them.
 TRANSMIT_ONLY = {"beacon-sequence-stuck", "always-digest"}
+#: Faults the fuzzer's mutations cannot reach: a lenient decoder differs from
+#: the reference only on correctly signed non-canonical encodings, which the
+#: canonical family of cases sends (tests/test_conformance_faulty.py).
+NOT_FUZZABLE = {"lenient-coer"}
 #: What the fuzzer must report for each receive-side fault.
-EXPECTED = {name: "accepted-invalid" for name in faulty.FAULTS if name not in TRANSMIT_ONLY}
+EXPECTED = {name: "accepted-invalid" for name in faulty.FAULTS if name not in TRANSMIT_ONLY | NOT_FUZZABLE}
 EXPECTED["commitments-never-expire"] = "missed-expiry"  # every late frame is stale anyway [RLV-005]
 COUNT = 200
 
