@@ -1,9 +1,12 @@
 """Deliberately faulty IUTs: each one small, honest deviation from the
 reference station, which the suite must catch.
 
-Every fault is a subclass of :class:`~conformance.iut.ReferenceIut` (or of
-the reference station, the trust store, or one of the station's bounded
-structures) that changes one thing.  Beside each fault, as data, are the
+Every fault changes one thing: a receive-side fault replaces one named
+check of the station's receive pipeline
+(:data:`v2vproto.station.checks.RECEIVE_CHECKS`, with
+:func:`~v2vproto.station.checks.replace_check`); the others change the
+configuration, the trust store, one of the station's bounded structures, or
+a send-side step of :class:`~conformance.iut.ReferenceIut`.  Beside each fault, as data, are the
 cases expected to FAIL against it (``expected_failures``); the self-test
 (tests/test_conformance_faulty.py) runs each faulty IUT as a subprocess and
 checks that exactly those cases fail.  ``v2v iut --fault NAME`` runs one.
@@ -17,19 +20,17 @@ from dataclasses import dataclass
 from typing import Any
 
 from v2vproto.codec import CodecError
+from v2vproto.errors import RuleError
 from v2vproto.reasons import Reason
 from v2vproto.security import Certificate, Credential, TrustStore, sign_data
 from v2vproto.security import _oer
-from v2vproto.security.crypto import hashed_id8
 from v2vproto.security.envelope import EnvelopeError, Location, SignatureValue, SignedFrame, verify_signature
 from v2vproto.security.errors import SecurityError
-from v2vproto.security.ssp import ALL_FUNCTIONS, make_ssp
 from v2vproto.station import ReferenceStation, Role, SendScheduler
 from v2vproto.station.hazard import HazardTable
-from v2vproto.station.replay import ReplayCache
+from v2vproto.station.checks import RECEIVE_CHECKS, Check, Frame, plan_transition, replace_check, role_of
 from v2vproto.station.sequence import SequenceTracker
-from v2vproto.station.station import _Reject
-from v2vproto.station.transactions import Transaction
+from v2vproto.station.transactions import TransactionTable
 
 from .iut import ReferenceIut
 
@@ -47,14 +48,14 @@ class Fault:
     expected_failures: tuple[str, ...]
 
 
-def _station_iut(station_cls: type[ReferenceStation], name: str) -> type[ReferenceIut]:
-    """A ReferenceIut whose station is ``station_cls``."""
+def _station_iut(station_cls: type[ReferenceStation], name: str, checks: tuple[Check, ...] = RECEIVE_CHECKS) -> type[ReferenceIut]:
+    """A ReferenceIut whose station is ``station_cls`` running ``checks``."""
 
     class _Iut(ReferenceIut):
         implementation = {"name": f"faulty IUT: {name}", "version": "0"}
 
         def make_station(self, config: Any, trust: TrustStore, credential: Credential) -> Any:
-            return station_cls(config, trust, credential)
+            return station_cls(config, trust, credential, checks=checks)
 
     _Iut.__name__ = f"FaultyIut_{name.replace('-', '_')}"
     return _Iut
@@ -63,16 +64,8 @@ def _station_iut(station_cls: type[ReferenceStation], name: str) -> type[Referen
 # -- receive side -------------------------------------------------------------------
 
 
-class _NoReplayCache(ReplayCache):
-    def check(self, sender: int, kind: str, generation_time: int, seq: int) -> str | None:
-        return None  # FAULT: never a replay [RPL-001]
-
-
-class NoReplayCheckStation(ReferenceStation):
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
-        super().__init__(*args, **kwargs)
-        c = self.config
-        self._replay = _NoReplayCache(c.us.replay_window, c.replay_per_sender, c.max_senders)
+def _no_replay_check(st: ReferenceStation, f: Frame, now: int) -> None:
+    return None  # FAULT: never a replay [RPL-001]
 
 
 class _WideClockIut(ReferenceIut):
@@ -98,34 +91,39 @@ class _StaleAsFreshIut(ReferenceIut):
         )
 
 
-class NeverExpireStation(ReferenceStation):
-    def _step(self, tx: Transaction, inp: Any, nxt: Any, by: int, body: dict[str, Any], now: int) -> Any:
-        event = super()._step(tx, inp, nxt, by, body, now)
+class _NeverExpireTable(TransactionTable):
+    def schedule(self, tx: Any) -> None:
         if tx.state.name == "COMMITTED":
             tx.deadline = 1 << 62  # FAULT: a commitment never ends [LIF-006]
-        return event
+        super().schedule(tx)
 
 
-class OutsiderCommitStation(ReferenceStation):
+class NeverExpireStation(ReferenceStation):
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._tx = _NeverExpireTable(self.config.us.transaction_retention, self.config.max_transactions)
+
+
+def _outsider_lifecycle(st: ReferenceStation, f: Frame, now: int) -> None:
     """FAULT: membership is judged from the participant list the message
     claims, not from the proposal's [LIF-003]."""
+    if f.kind != "coordination":
+        return
+    body = f.body
+    tx = st._tx.get((body["initiator"], body["transactionId"]))
+    if tx is None:
+        f.plan = plan_transition(st, body, f.sender)
+    else:
+        claimed = tuple(body["participants"])
 
-    _claimed: tuple[int, ...] = ()
+        def role(t: Any, initiator: int, participants: tuple[int, ...], who: int) -> Role:
+            if t is not None and who != initiator and who in claimed and who not in t.participants:
+                return Role.FINAL_RESPONDER
+            return role_of(t, initiator, participants, who)
 
-    def _role(self, tx: Any, initiator: int, participants: tuple[int, ...], who: int) -> Role:  # type: ignore[override]
-        if tx is not None and who != initiator and who in self._claimed and who not in tx.participants:
-            return Role.FINAL_RESPONDER
-        return ReferenceStation._role(tx, initiator, participants, who)
-
-    def _plan(self, body: dict[str, Any], sender: int, gen: int) -> tuple[Any, ...]:
-        tx = self._tx.get((body["initiator"], body["transactionId"]))
-        if tx is None:
-            return super()._plan(body, sender, gen)
-        self._claimed = tuple(body["participants"])
-        try:  # the claimed list is not held against the proposal's terms either
-            return super()._plan({**body, "participants": list(tx.participants)}, sender, gen)
-        finally:
-            self._claimed = ()
+        # the claimed list is not held against the proposal's terms either
+        f.plan = plan_transition(st, {**body, "participants": list(tx.participants)}, f.sender, role)
+    f.tx = f.plan[0]
 
 
 def _rebuilt_tbs(sf: Any) -> bytes:
@@ -143,11 +141,15 @@ def _rebuilt_tbs(sf: Any) -> bytes:
     )
 
 
-class ReencodingVerifyStation(ReferenceStation):
-    def _authenticate(self, sf: Any) -> Any:
-        # FAULT: the signature is checked over a re-encoding of the parsed
-        # header, not over the tbsData octets received [SEC-011], [TRU-005]
-        return super()._authenticate(dataclasses.replace(sf, tbs_octets=_rebuilt_tbs(sf)))
+def _signature_over_reencoding(st: ReferenceStation, f: Frame, now: int) -> None:
+    # FAULT: the signature is checked over a re-encoding of the parsed
+    # header, not over the tbsData octets received [SEC-011], [TRU-005]
+    cert = f.cert
+    st.verify_count += 1
+    if not verify_signature(dataclasses.replace(f.sf, tbs_octets=_rebuilt_tbs(f.sf)), cert.public_key, cert.coer):
+        raise RuleError(Reason.CRYPTO_VERIFICATION_FAILURE, "TRU-005", "signature does not verify")
+    f.authenticated = True
+    st.trust_store.remember(f.chain)
 
 
 class _NoSignatureKey:
@@ -167,8 +169,8 @@ class _UncheckedSignatureStore(TrustStore):
     def certificate_from_bytes(self, coer: bytes, *args: Any, **kwargs: Any) -> Any:
         return _unchecked(super().certificate_from_bytes(coer, *args, **kwargs))
 
-    def validate_chain(self, cert: Any, at_time: int, *args: Any, **kwargs: Any) -> Any:
-        return super().validate_chain(getattr(cert, "_original", cert), at_time, *args, **kwargs)
+    def chain_for(self, cert: Any, *args: Any, **kwargs: Any) -> Any:
+        return super().chain_for(getattr(cert, "_original", cert), *args, **kwargs)
 
 
 def _unchecked(cert: Any) -> Any:
@@ -185,31 +187,26 @@ class _NoSignatureIut(ReferenceIut):
         return _UncheckedSignatureStore()
 
 
+def _ssp_ignored(st: ReferenceStation, f: Frame, now: int) -> None:
+    return None  # FAULT: the SSP is read as granting every function [TRU-007]
+
+
+class _SspIgnoredHazards(HazardTable):
+    def relayer_permitted(self, ssp: bytes | None) -> bool:
+        return True  # the same fault where a relay's SSP is read [HAZ-004]
+
+
 class SspIgnoredStation(ReferenceStation):
-    def _authenticate(self, sf: Any) -> Any:
-        cert = super()._authenticate(sf)
-        # FAULT: the SSP is read as granting every function [TRU-007]
-        return dataclasses.replace(cert, psid_ssps={**cert.psid_ssps, self.config.psid: make_ssp(ALL_FUNCTIONS)})
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._hazards = _SspIgnoredHazards()
 
 
-class PsidIgnoredStation(ReferenceStation):
-    def _authenticate(self, sf: Any) -> Any:
-        try:
-            return super()._authenticate(sf)
-        except _Reject as exc:
-            if exc.reason is not Reason.UNAUTHORIZED_PSID:
-                raise
-        # FAULT: a ticket whose chain validated is taken whether or not it
-        # grants the PSID [TRU-004], [SEC-032]; the signature is still checked
-        # (a ticket without the PSID has no SSP for it, so it may only beacon)
-        store = self.trust_store
-        if sf.signer_kind == "digest":
-            cert = store.lookup(sf.signer_digest)
-        else:  # cached once its chain validated
-            cert = store.lookup(hashed_id8(sf.signer_certificate)) or store.certificate_from_bytes(sf.signer_certificate)
-        if not verify_signature(sf, cert.public_key, cert.coer):
-            raise _Reject(Reason.CRYPTO_VERIFICATION_FAILURE, "TRU-005", "signature does not verify")
-        return cert
+def _psid_ignored(st: ReferenceStation, f: Frame, now: int) -> None:
+    # FAULT: a ticket whose chain validated is taken whether or not it grants
+    # the PSID [TRU-004], [SEC-032]; the signature is still checked (a ticket
+    # without the PSID has no SSP for it, so it may only beacon)
+    return None
 
 
 class _PlainSequenceTracker(SequenceTracker):
@@ -230,17 +227,8 @@ class SequenceWrapBugStation(ReferenceStation):
         self._seq = _PlainSequenceTracker(self.config.us.sequence_memory, self.config.max_senders)
 
 
-class _TimelessChainStore(TrustStore):
-    def validate_chain(self, cert: Any, at_time: int, *args: Any, **kwargs: Any) -> Any:
-        # FAULT: the chain is checked, its validity at the generation time is not [TRU-003]
-        return super().validate_chain(cert, cert.validity[0], *args, **kwargs)
-
-
-class _TimelessChainIut(ReferenceIut):
-    implementation = {"name": "faulty IUT: certificate-validity-ignored", "version": "0"}
-
-    def make_trust_store(self) -> TrustStore:
-        return _TimelessChainStore()
+def _certificate_validity_ignored(st: ReferenceStation, f: Frame, now: int) -> None:
+    return None  # FAULT: the chain is checked, its validity at the generation time is not [TRU-003]
 
 
 def _lenient_certificate(coer: bytes, value: dict[str, Any]) -> Any:
@@ -261,14 +249,14 @@ def _lenient_parse(frame: bytes) -> SignedFrame:
     try:
         value, used = _oer.decode_prefix("Ieee1609Dot2Data", frame)
         if used != len(frame) or value["protocolVersion"] != 3 or value["content"][0] != "signedData":
-            raise EnvelopeError(Reason.INVALID_INPUT, "not a signed frame of the profile", "SEC-002")
+            raise EnvelopeError(Reason.INVALID_INPUT, "SEC-002", "not a signed frame of the profile")
         sd = value["content"][1]
         if sd["hashId"] != "sha256" or sd["signature"][0] != "ecdsaNistP256Signature":
-            raise EnvelopeError(Reason.UNSUPPORTED_CONTENT_TYPE, "not sha256 / ecdsaNistP256Signature", "SEC-004")
+            raise EnvelopeError(Reason.UNSUPPORTED_CONTENT_TYPE, "SEC-004", "not sha256 / ecdsaNistP256Signature")
         _, tbs_len = _oer.decode_prefix("ToBeSignedData", frame[3:])
         data = sd["tbsData"]["payload"].get("data")
         if data is None or data["content"][0] != "unsecuredData":
-            raise EnvelopeError(Reason.UNSUPPORTED_CONTENT_TYPE, "payload carries no data", "SEC-002")
+            raise EnvelopeError(Reason.UNSUPPORTED_CONTENT_TYPE, "SEC-002", "payload carries no data")
         header = sd["tbsData"]["headerInfo"]
         kind, signer = sd["signer"]
         certs: list[Any] = []
@@ -282,7 +270,7 @@ def _lenient_parse(frame: bytes) -> SignedFrame:
     except SecurityError:
         raise
     except (CodecError, KeyError, IndexError) as exc:
-        raise EnvelopeError(Reason.INVALID_INPUT, f"does not decode: {exc}", "SEC-002") from None
+        raise EnvelopeError(Reason.INVALID_INPUT, "SEC-002", f"does not decode: {exc}") from None
     rsig, s = sd["signature"][1]["rSig"], sd["signature"][1]["sSig"]
     r = rsig[1]["x"] if rsig[0] == "uncompressedP256" else rsig[1]
     loc = header.get("generationLocation")
@@ -303,9 +291,9 @@ def _lenient_parse(frame: bytes) -> SignedFrame:
     )
 
 
-class LenientCoerStation(ReferenceStation):
-    def _parse_envelope(self, frame: bytes) -> Any:
-        return _lenient_parse(frame)
+def _lenient_envelope(st: ReferenceStation, f: Frame, now: int) -> None:
+    f.sf = sf = _lenient_parse(f.data)
+    f.signer = sf.signer_digest
 
 
 class _StaleRelayHazards(HazardTable):
@@ -412,7 +400,7 @@ def _faults() -> dict[str, Fault]:
             "no-replay-check",
             "accepts any frame seen before: the replay cache is never consulted",
             ("RPL-001", "RPL-002", "RPL-004"),
-            _station_iut(NoReplayCheckStation, "no-replay-check"),
+            _station_iut(ReferenceStation, "no-replay-check", replace_check(RECEIVE_CHECKS, "replay", _no_replay_check)),
             # RPL-001-c, -d: the replayed PROPOSE / COMMIT is still rejected, by the
             # lifecycle (NON-STRICT); RPL-002-b likewise by the signature
             ("RPL-001-a", "RPL-001-b", "RPL-001-e", "RPL-002-c", "RPL-004-a", "TRC-042-c", "TRC-042-d", "TRC-042-g", "TRC-042-h"),
@@ -443,14 +431,14 @@ def _faults() -> dict[str, Fault]:
             "commit-from-non-participant",
             "takes a COMMIT or ABORT from a station outside the participants as a responder's",
             ("LIF-003",),
-            _station_iut(OutsiderCommitStation, "commit-from-non-participant"),
+            _station_iut(ReferenceStation, "commit-from-non-participant", replace_check(RECEIVE_CHECKS, "lifecycle", _outsider_lifecycle)),
             ("LIF-003-a", "LIF-003-b"),
         ),
         Fault(
             "signature-over-reencoding",
             "verifies the signature over a re-encoding of the parsed header, not the received tbsData",
             ("SEC-011", "TRU-005"),
-            _station_iut(ReencodingVerifyStation, "signature-over-reencoding"),
+            _station_iut(ReferenceStation, "signature-over-reencoding", replace_check(RECEIVE_CHECKS, "signature", _signature_over_reencoding)),
             ("SEC-011-a",),
         ),
         Fault(
@@ -470,14 +458,14 @@ def _faults() -> dict[str, Fault]:
             "ssp-ignored",
             "reads every SSP as granting every coordination function",
             ("TRU-007", "PKI-011", "PKI-012"),
-            _station_iut(SspIgnoredStation, "ssp-ignored"),
+            _station_iut(SspIgnoredStation, "ssp-ignored", replace_check(RECEIVE_CHECKS, "ssp", _ssp_ignored)),
             ("TRU-007-a", "TRU-007-c", "TRU-007-d", "PKI-012-a", "PKI-012-b", "TRC-042-a", "TRC-042-b", "TRC-042-h", "HAZ-004-a"),
         ),
         Fault(
             "psid-ignored",
             "accepts a ticket whose chain validates but that does not grant the PSID",
             ("TRU-004", "SEC-032"),
-            _station_iut(PsidIgnoredStation, "psid-ignored"),
+            _station_iut(ReferenceStation, "psid-ignored", replace_check(RECEIVE_CHECKS, "psid-permission", _psid_ignored)),
             # SEC-030-c: the forged frame is still rejected, by the signature (NON-STRICT)
             ("TRU-004-a", "SEC-032-a"),
         ),
@@ -485,7 +473,7 @@ def _faults() -> dict[str, Fault]:
             "lenient-coer",
             "judges frames and certificates with asn1tools' tolerant OER decoder: non-canonical encodings pass",
             ("SEC-001", "PKI-004"),
-            _station_iut(LenientCoerStation, "lenient-coer"),
+            _station_iut(ReferenceStation, "lenient-coer", replace_check(RECEIVE_CHECKS, "envelope", _lenient_envelope)),
             LENIENT_FAILURES,
         ),
         Fault(
@@ -499,7 +487,7 @@ def _faults() -> dict[str, Fault]:
             "certificate-validity-ignored",
             "checks the chain but not that the ticket is valid at the generation time",
             ("TRU-003", "PKI-024"),
-            _TimelessChainIut,
+            _station_iut(ReferenceStation, "certificate-validity-ignored", replace_check(RECEIVE_CHECKS, "validity", _certificate_validity_ignored)),
             ("TRU-003-a", "TRU-003-b"),
         ),
         Fault(

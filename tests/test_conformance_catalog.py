@@ -123,7 +123,7 @@ def test_coverage_lists_uncovered_rules_and_no_unknown_ones():
     cov = coverage()
     assert cov["unknown"] == []
     assert "ABL-001" in cov["uncovered"]  # the authentication-disabled baseline has no case
-    station = [r for r in cov["uncovered"] if r.split("-")[0] in ("RCV", "RLV", "SEQ", "LIF", "DEG", "BEL", "TX")]
+    station = [r for r in cov["uncovered"] if r.split("-")[0] in ("RCV", "RLV", "SEQ", "LIF", "DEG", "BEL", "TX") and cov["rules"][r]["binds"] == "implementation"]
     assert station == [], f"receive/transmit rules without a case: {station}"
     assert cov["rules"]["RPL-001"]["cases"][:1] == ["RPL-001-a"]
 

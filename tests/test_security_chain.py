@@ -356,7 +356,7 @@ def test_a_ticket_without_the_psid_passes_the_chain_of_a_wide_ca_and_fails_sec_0
     assert s.validate_chain(no_psid.certificate, AT).ok
     frame = sign_data(b"\x00\x01", credential=no_psid, generation_time=AT * 1_000_000, signer="certificate")
     v = s.verify_frame(frame, require_psid=DEFAULT_PSID)
-    assert (v.ok, v.reason, v.rule) == (False, Reason.UNAUTHORIZED_PSID, "SEC-032")
+    assert (v.ok, v.reason, v.rule) == (False, Reason.UNAUTHORIZED_PSID, "TRU-004")  # the station's rule [SEC-030]
     # the same permissions from the default CA: refused earlier, by the chain
     narrow = issue_ticket(pki(), 1009, {OTHER_PSID: None})
     check(store().validate_chain(narrow.certificate, AT), Reason.INCONSISTENT_CHAIN_PERMISSIONS, "PKI-022")

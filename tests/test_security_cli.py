@@ -72,7 +72,7 @@ def test_verify_rejects_a_tampered_frame_with_its_reason(pki, capsys, tmp_path):
     f.write_bytes(bytes(frame))
     assert main(["verify", str(f), "--binary", "--pki", str(pki)]) == 1
     text = capsys.readouterr().out
-    assert "REJECT" in text and "CRYPTO_VERIFICATION_FAILURE (208)" in text and "SEC-010" in text
+    assert "REJECT" in text and "CRYPTO_VERIFICATION_FAILURE (208)" in text and "TRU-005" in text
     g = tmp_path / "trail.hex"
     g.write_text(sign(capsys, pki) + "00\n")
     assert main(["verify", str(g), "--pki", str(pki), "--json"]) == 1

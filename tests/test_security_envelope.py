@@ -191,7 +191,7 @@ def test_self_signed_frames_use_the_empty_signer_input_and_are_refused_on_air():
     assert verify_signature(p, cred().certificate.public_key, b"")
     assert not verify_signature(p, cred().certificate.public_key, cred().certificate.coer)
     v = store().verify_frame(f)
-    assert not v.ok and v.reason == Reason.CERTIFICATE_NOT_FOUND and v.rule == "SEC-023"
+    assert not v.ok and v.reason == Reason.CERTIFICATE_NOT_FOUND and v.rule == "TRU-001"
 
 
 @pytest.mark.rule("SEC-010")
@@ -341,14 +341,14 @@ def test_expiry_must_follow_generation():
     r, s = sign_1609(cred().private_key, tbs_octets, cred().certificate.coer)
     f = b"\x03\x81\x00" + tbs_octets + b"\x80" + cred().hashed_id8 + b"\x80\x80" + r + s
     v = store().verify_frame(f)
-    assert v.reason == Reason.EXPIRY_TIME_BEFORE_GENERATION_TIME and v.rule == "SEC-005"
+    assert v.reason == Reason.EXPIRY_TIME_BEFORE_GENERATION_TIME and v.rule == "RLV-004"
     # and one without generationTime is invalid input
     tbs["headerInfo"] = {"psid": DEFAULT_PSID}
     tbs_octets = security().encode("ToBeSignedData", tbs)
     r, s = sign_1609(cred().private_key, tbs_octets, cred().certificate.coer)
     f = b"\x03\x81\x00" + tbs_octets + b"\x80" + cred().hashed_id8 + b"\x80\x80" + r + s
     v = store().verify_frame(f)
-    assert v.reason == Reason.INVALID_INPUT and v.rule == "SEC-005"
+    assert v.reason == Reason.INVALID_INPUT and v.rule == "RCV-004"
 
 
 @pytest.mark.rule("SEC-040")
@@ -367,7 +367,7 @@ def test_psid_is_configuration_and_must_be_granted():
     f = sign_data(PAYLOAD, credential=cred(), generation_time=GEN, psid=0x4041)
     assert parse_envelope(f).psid == 0x4041
     v = store().verify_frame(f)
-    assert v.reason == Reason.UNAUTHORIZED_PSID and v.rule == "SEC-032"
+    assert v.reason == Reason.UNAUTHORIZED_PSID and v.rule == "TRU-004"
     v = store().verify_frame(frame(), require_psid=0x4041)
     assert v.reason == Reason.UNAUTHORIZED_PSID
 
@@ -378,7 +378,7 @@ def test_unknown_digest_is_certificate_not_found_until_a_certificate_frame_arriv
     s.add_anchor(pki().root.certificate)
     s.add_certificate(pki().aa.certificate)
     v = s.verify_frame(frame("digest"))
-    assert v.reason == Reason.CERTIFICATE_NOT_FOUND and v.rule == "SEC-031"
+    assert v.reason == Reason.CERTIFICATE_NOT_FOUND and v.rule == "TRU-001"
     assert s.verify_frame(frame("certificate")).ok
     assert s.verify_frame(frame("digest")).ok  # now cached by HashedId8
 

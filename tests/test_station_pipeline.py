@@ -136,13 +136,16 @@ def test_a_rejected_frame_changes_no_belief(station, frames):
     for frame in [tamper_signature(frames.beacon(1002)), tamper_signature(frames.coordination("commit", sender=1002, at=T0 + MS))]:
         assert station.receive(frame, T0 + MS).outcome is Outcome.REJECT
     assert (station.neighbors(), station.transactions(), station.memory()) == before
-    # an authentic frame refused by the lifecycle leaves its replay key, nothing else [RPL-002]
+    # an authentic frame refused by the lifecycle leaves its replay key, nothing
+    # else [RPL-002]: no belief (its verified chain is remembered by the trust store [PKI-020])
     clear = frames.coordination("clear", sender=1002, at=T0 + MS)
     assert station.receive(clear, T0 + MS).reason is Reason.INVALID_LIFECYCLE_TRANSITION
     mem = station.memory()
     assert (station.neighbors(), station.transactions()) == before[:2]
-    assert {**mem, "replay_entries": before[2]["replay_entries"], "replay_senders": before[2]["replay_senders"]} == before[2]
+    kept = {"replay_entries", "replay_senders", "trust_chains", "trust_certificates", "trust_certificate_octets"}
+    assert {k: v for k, v in mem.items() if k not in kept} == {k: v for k, v in before[2].items() if k not in kept}
     assert mem["replay_entries"] == before[2]["replay_entries"] + 1
+    assert mem["trust_chains"] == before[2]["trust_chains"] + 1
 
 
 @pytest.mark.rule("RCV-009")

@@ -24,6 +24,8 @@ __all__ = [
     "example_coordination",
     "example_parameters",
     "examples",
+    "retime",
+    "TIMESTAMP_FIELDS",
 ]
 
 #: 2026-06-01T12:00:00Z as TimestampMs (TAI ms since 2004-01-01; 5 leap
@@ -163,3 +165,26 @@ def examples() -> dict[str, tuple[str, dict[str, Any]]]:
     for function in FUNCTIONS:
         named[f"propose-{function}"] = example_coordination("propose", function)
     return named
+
+
+#: The fields of the application messages whose type is TimestampMs
+#: (asn1/V2V-Tactical.asn; tests/test_security_cli.py checks the list against it).
+TIMESTAMP_FIELDS = frozenset({"generationTime", "validUntil", "notBefore", "notAfter", "slotStart", "rejoinTime", "releaseTime"})
+
+
+def retime(message: tuple[str, dict[str, Any]], generation_ms: int) -> tuple[str, dict[str, Any]]:
+    """``message`` generated at ``generation_ms`` instead: every TimestampMs
+    field moves by the same amount, so its generationTime is ``generation_ms``
+    and its windows (validity, authority, slots) keep their lengths and their
+    place relative to it (``v2v sign`` uses it to follow the header [MSG-013])."""
+    kind, body = message
+    delta = generation_ms - body["generationTime"]
+
+    def move(value: Any) -> Any:
+        if isinstance(value, dict):
+            return {k: v + delta if k in TIMESTAMP_FIELDS and isinstance(v, int) else move(v) for k, v in value.items()}
+        if isinstance(value, (list, tuple)):
+            return type(value)(move(v) for v in value)
+        return value
+
+    return kind, move(body)

@@ -14,13 +14,21 @@ HELP = "verify signed frames against a PKI: verdict and reason code per frame"
 DESCRIPTION = """\
 Verify IEEE 1609.2 signed frames (hex lines or one binary frame, detected as
 for 'v2v decode') against the trust anchor and certificates of a
-'v2v pki init' directory [SEC-030]: envelope profile, signer certificate,
-chain at the generation time, PSID permission, signature.
+'v2v pki init' directory [SEC-030], with the reference station's own receive
+checks (spec/station.md [RCV-001]), in its order and with its rules: envelope
+profile, PSID [RCV-003], generationTime [RCV-004], payload header and its
+time [RCV-005], [MSG-013], signer [TRU-001], chain [TRU-002], validity at the
+generation time [TRU-003], PSID permission [TRU-004], signature [TRU-005],
+payload decode and message rules [RCV-007], station binding [TRU-006] and
+SSP [TRU-007].  What needs a receive time or a station's memory (relevance,
+replay, sequence, lifecycle, degrade) is left to 'v2v decode --trust', which
+runs the whole station: on every frame both judge, both give the same
+verdict, reason and rule.
 
 Each frame gets ACCEPT or REJECT with the reason code of v2vproto/reasons.py
 and the spec rule; the exit status is 1 when any frame is rejected.
-Certificates carried by certificate-signed frames are remembered for the
-digest-signed frames that follow [SEC-031].
+Certificates carried by certificate-signed frames whose signature verifies
+are remembered for the digest-signed frames that follow [SEC-031], [PKI-020].
 """
 
 EPILOG = """\
@@ -29,7 +37,7 @@ examples:
   v2v verify frames.hex --pki ./pki --json
 
 JSON output (--json), one object per frame:
-  {"frame": 0, "verdict": "ACCEPT", "reason": "OK", "code": 0, "rule": "SEC-030",
+  {"frame": 0, "verdict": "ACCEPT", "reason": "OK", "code": 0, "rule": "RCV-001",
    "detail": "", "signer": "77a3b63798925c00", "stationId": 1001}
 """
 
@@ -42,14 +50,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     fmt.add_argument("--binary", dest="format", action="store_const", const="binary", help="read one binary frame")
     p.add_argument("--pki", required=True, metavar="DIR", help="test PKI directory whose root is trusted")
     p.add_argument("--max-chain-length", type=int, default=None, metavar="N", help="certificates in a chain (default 3) [PKI-025]")
+    p.add_argument("--psid", type=lambda s: int(s, 0), default=None, help="the protocol's PSID (default the provisional 0x4040) [RCV-003]")
     p.add_argument("--json", action="store_true", help="one JSON object per frame")
     p.set_defaults(func=run, format=None)
 
 
 def run(args: argparse.Namespace) -> int:
     from ..reasons import Reason
-    from ..security import TrustStore
+    from ..security import DEFAULT_PSID, TrustStore
     from ..security.errors import SecurityError
+    from ..station import ReferenceStation, StationConfig
     from .cmd_decode import iter_frames
 
     kwargs = {} if args.max_chain_length is None else {"max_chain_length": args.max_chain_length}
@@ -59,6 +69,10 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"{exc.detail} [{exc.rule}]") from None
     except (OSError, KeyError, ValueError) as exc:
         raise CliError(f"{args.pki}: not a usable PKI directory ({exc})") from None
+    try:
+        station = ReferenceStation(StationConfig(psid=DEFAULT_PSID if args.psid is None else args.psid), store)
+    except ValueError as exc:
+        raise CliError(f"--psid: {exc}") from None
     data = read_input(args.input)
     rejected = seen = 0
     for frame in iter_frames(data, args.format):
@@ -68,15 +82,16 @@ def run(args: argparse.Namespace) -> int:
             bad = Reason.INVALID_INPUT
             record.update(verdict="REJECT", reason=bad.name, code=int(bad), rule="SEC-002", detail=frame.error, signer=None, stationId=None)
         else:
-            v = store.verify_frame(frame.data)
+            # the station's checks that need no receive time and no memory [RCV-001]
+            v, checked = station.check_frame(frame.data)
             record.update(
-                verdict="ACCEPT" if v.ok else "REJECT",
+                verdict=v.outcome.value,
                 reason=v.reason.name,
                 code=int(v.reason),
                 rule=v.rule,
                 detail=v.detail,
-                signer=None if v.frame is None or v.frame.signer_digest is None else v.frame.signer_digest.hex(),
-                stationId=None if v.certificate is None else v.certificate.station_id,
+                signer=None if v.signer_digest is None else v.signer_digest.hex(),
+                stationId=None if checked.cert is None else checked.cert.station_id,
             )
         if record["verdict"] != "ACCEPT":
             rejected += 1

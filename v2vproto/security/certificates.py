@@ -63,7 +63,7 @@ def read_parts(
     try:
         return _coer.read_certificate(data, pos, end, budget)
     except _coer.Fault as fault:
-        raise CertificateError(Reason.INVALID_CERTIFICATE, fault.detail, fault.rule) from None
+        raise CertificateError(Reason.INVALID_CERTIFICATE, fault.rule, fault.detail) from None
 
 
 class LazyPublicKey:
@@ -184,7 +184,7 @@ def _ranges(value: Any) -> Mapping[int, tuple[Any, ...] | None] | None:
         elif rng[0] == "opaque":
             out[entry["psid"]] = ("opaque", tuple(bytes(x) for x in rng[1]))
         else:
-            raise CertificateError(Reason.INVALID_CERTIFICATE, f"unsupported SspRange {rng[0]}", "PKI-001")
+            raise CertificateError(Reason.INVALID_CERTIFICATE, "PKI-001", f"unsupported SspRange {rng[0]}")
     return out
 
 
@@ -267,7 +267,7 @@ class Certificate:
         cert, used = cls.read(coer, 0, len(coer))
         if used != len(coer):
             raise CertificateError(
-                Reason.INVALID_CERTIFICATE, f"{len(coer) - used} trailing byte(s) after the certificate", "PKI-001"
+                Reason.INVALID_CERTIFICATE, "PKI-001", f"{len(coer) - used} trailing byte(s) after the certificate"
             )
         return cert
 
@@ -293,7 +293,7 @@ class Certificate:
         for entry in tbs.get("appPermissions", ()):
             if entry["psid"] in psid_ssps:
                 raise CertificateError(
-                    Reason.INVALID_CERTIFICATE, f"PSID {entry['psid']} appears twice in appPermissions", "PKI-001"
+                    Reason.INVALID_CERTIFICATE, "PKI-001", f"PSID {entry['psid']} appears twice in appPermissions"
                 )
             ssp = entry.get("ssp")
             if ssp is None:
@@ -321,7 +321,7 @@ class Certificate:
         id_kind, id_value = tbs["id"]
         if id_kind == "binaryId":
             if len(id_value) != 4:
-                raise CertificateError(Reason.INVALID_CERTIFICATE, "binaryId must be the 4-octet station ID", "PKI-003")
+                raise CertificateError(Reason.INVALID_CERTIFICATE, "PKI-003", "binaryId must be the 4-octet station ID")
             station_id = int.from_bytes(id_value, "big")
         elif id_kind == "name":
             name = id_value

@@ -229,11 +229,11 @@ class CertificateMemo:
 
 
 def _bad(detail: str, reason: Reason = Reason.INVALID_INPUT, rule: str = "SEC-002") -> EnvelopeError:
-    return EnvelopeError(reason, detail, rule)
+    return EnvelopeError(reason, rule, detail)
 
 
 def _noncanonical(detail: str) -> EnvelopeError:
-    return EnvelopeError(Reason.INVALID_INPUT, detail, "SEC-001")
+    return EnvelopeError(Reason.INVALID_INPUT, "SEC-001", detail)
 
 
 def _read_length(frame: bytes, pos: int) -> tuple[int, int]:

@@ -1,24 +1,17 @@
-"""The security layer's typed errors: each carries a :class:`~v2vproto.reasons.Reason`,
-a human-readable detail and the spec rule it enforces."""
+"""The security layer's typed errors: :class:`~v2vproto.errors.RuleError`
+subclasses, each carrying a :class:`~v2vproto.reasons.Reason`, the spec rule
+it enforces and a human-readable detail, constructed as
+``(reason, rule, detail)``."""
 
 from __future__ import annotations
 
-from ..reasons import Reason
+from ..errors import RuleError
 
 __all__ = ["CertificateError", "EnvelopeError", "SecurityError"]
 
 
-class SecurityError(Exception):
-    """A security-layer failure: ``reason`` (registry code), ``detail``, ``rule``."""
-
-    def __init__(self, reason: Reason, detail: str, rule: str) -> None:
-        self.reason = reason
-        self.detail = detail
-        self.rule = rule
-        super().__init__(str(self))
-
-    def __str__(self) -> str:
-        return f"{self.reason.name}: {self.detail} [{self.rule}]"
+class SecurityError(RuleError):
+    """A security-layer failure: ``reason`` (registry code), ``rule``, ``detail``."""
 
 
 class EnvelopeError(SecurityError):

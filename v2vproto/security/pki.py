@@ -107,9 +107,9 @@ def init_pki(
     """
     base = Path(directory)
     if base.exists() and not base.is_dir():
-        raise PkiError(Reason.INVALID_INPUT, f"{base}: not a directory", "PKI-031")
+        raise PkiError(Reason.INVALID_INPUT, "PKI-031", f"{base}: not a directory")
     if base.exists() and any(base.iterdir()) and not force:
-        raise PkiError(Reason.INVALID_INPUT, f"{base}: exists and is not empty (use --force to overwrite)", "PKI-031")
+        raise PkiError(Reason.INVALID_INPUT, "PKI-031", f"{base}: exists and is not empty (use --force to overwrite)")
     built = build_pki(n_aircraft=n_aircraft, operators=operators, seed=seed, psid=psid, start=start, station_ids=station_ids, aa_psids=aa_psids)
     return _write(base, built)
 
@@ -161,16 +161,16 @@ def build_pki(
     """
     ids = list(station_ids) if station_ids is not None else [FIRST_STATION_ID + i for i in range(n_aircraft)]
     if len(set(ids)) != len(ids) or any(not 0 <= i <= 0xFFFFFFFF for i in ids):
-        raise PkiError(Reason.INVALID_INPUT, "station IDs must be distinct 32-bit values", "PKI-003")
+        raise PkiError(Reason.INVALID_INPUT, "PKI-003", "station IDs must be distinct 32-bit values")
     ops = set(ids[:1] if operators is None else operators)
     unknown = ops - set(ids)
     if unknown:
-        raise PkiError(Reason.INVALID_INPUT, f"operators {sorted(unknown)} are not aircraft of this PKI", "PKI-011")
+        raise PkiError(Reason.INVALID_INPUT, "PKI-011", f"operators {sorted(unknown)} are not aircraft of this PKI")
     t0 = _start_of_year() if start is None else int(start)
     extra = {int(p): (None if r is None else (bytes(r[0]), bytes(r[1]))) for p, r in (aa_psids or {}).items()}
     for p, r in extra.items():
         if not 0 <= p < 1 << 32 or (r is not None and len(r[0]) != len(r[1])):
-            raise PkiError(Reason.INVALID_INPUT, f"aa_psids: bad PSID {p} or SSP range {r}", "PKI-022")
+            raise PkiError(Reason.INVALID_INPUT, "PKI-022", f"aa_psids: bad PSID {p} or SSP range {r}")
     root_psids: dict[int, None] = {psid: None, **{p: None for p in extra}}
     aa_psids_all = {psid: _DEFAULT_AA_RANGE, **extra}
 
@@ -227,10 +227,10 @@ def issue_ticket(pki: BuiltPki, station_id: int, app_permissions: Mapping[int, b
     (INCONSISTENT_CHAIN_PERMISSIONS [PKI-022]).
     """
     if not 0 <= station_id <= 0xFFFFFFFF:
-        raise PkiError(Reason.INVALID_INPUT, "a station ID is a 32-bit value", "PKI-003")
+        raise PkiError(Reason.INVALID_INPUT, "PKI-003", "a station ID is a 32-bit value")
     perms = {pki.psid: make_ssp(BASIC_FUNCTIONS)} if app_permissions is None else dict(app_permissions)
     if not perms:
-        raise PkiError(Reason.INVALID_INPUT, "a ticket must grant at least one PSID", "PKI-001")
+        raise PkiError(Reason.INVALID_INPUT, "PKI-001", "a ticket must grant at least one PSID")
     return _ticket(pki.seed, pki.aa, pki.start, station_id, perms)
 
 
@@ -285,9 +285,9 @@ def load_manifest(directory: str | Path) -> dict[str, Any]:
     try:
         return json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
-        raise PkiError(Reason.INVALID_INPUT, f"{path}: no such file (not a PKI directory?)", "PKI-031") from None
+        raise PkiError(Reason.INVALID_INPUT, "PKI-031", f"{path}: no such file (not a PKI directory?)") from None
     except ValueError as exc:
-        raise PkiError(Reason.INVALID_INPUT, f"{path}: not JSON ({exc})", "PKI-031") from None
+        raise PkiError(Reason.INVALID_INPUT, "PKI-031", f"{path}: not JSON ({exc})") from None
 
 
 def _load(base: Path, entry: dict[str, Any]) -> Credential:
@@ -295,11 +295,11 @@ def _load(base: Path, entry: dict[str, Any]) -> Credential:
         cert = Certificate.from_bytes((base / entry["certificate"]).read_bytes())
         key = serialization.load_pem_private_key((base / entry["key"]).read_bytes(), password=None)
     except (OSError, KeyError, ValueError) as exc:
-        raise PkiError(Reason.INVALID_INPUT, f"cannot load credential: {exc}", "PKI-031") from None
+        raise PkiError(Reason.INVALID_INPUT, "PKI-031", f"cannot load credential: {exc}") from None
     from cryptography.hazmat.primitives.asymmetric import ec
 
     if not isinstance(key, ec.EllipticCurvePrivateKey):
-        raise PkiError(Reason.INVALID_INPUT, "key is not an EC private key", "PKI-031")
+        raise PkiError(Reason.INVALID_INPUT, "PKI-031", "key is not an EC private key")
     return Credential(cert, key)
 
 
@@ -309,7 +309,7 @@ def load_credential(directory: str | Path, station_id: int) -> Credential:
     for entry in load_manifest(base)["aircraft"]:
         if entry["stationId"] == station_id:
             return _load(base, entry)
-    raise PkiError(Reason.CERTIFICATE_NOT_FOUND, f"station {station_id} is not in {base / MANIFEST}", "PKI-031")
+    raise PkiError(Reason.CERTIFICATE_NOT_FOUND, "PKI-031", f"station {station_id} is not in {base / MANIFEST}")
 
 
 def load_ca_credential(directory: str | Path, name: str = "aa") -> Credential:
@@ -321,4 +321,4 @@ def load_ca_credential(directory: str | Path, name: str = "aa") -> Credential:
     for entry in manifest.get("cas", []):
         if entry["name"] == name:
             return _load(base, entry)
-    raise PkiError(Reason.CERTIFICATE_NOT_FOUND, f"no CA named {name!r}", "PKI-031")
+    raise PkiError(Reason.CERTIFICATE_NOT_FOUND, "PKI-031", f"no CA named {name!r}")

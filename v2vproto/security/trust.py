@@ -1,44 +1,72 @@
 """Trust store, chain validation and frame verification [PKI-020]..[PKI-028], [SEC-030]..[SEC-034].
 
 :class:`TrustStore` holds trust anchors (self-signed root certificates whose
-self-signature was checked when added) and a bounded cache of other
-certificates by HashedId8.  :meth:`TrustStore.validate_chain` builds the chain
-from a certificate up to an anchor by issuer digest and checks every link
-(signature, validity nesting, permission subset, chain length); the structural
-result is cached per certificate, so a repeated validation costs a dict lookup
-and a time comparison.  :meth:`TrustStore.verify_frame` is the whole receive
-check of one envelope.
+self-signature was checked when added) and a cache of other certificates by
+the HashedId8 of their (canonical) encoding, bounded in entries and in
+octets.  :meth:`TrustStore.chain_for` builds the chain from a certificate up
+to an anchor by issuer digest and checks every link (signature, validity
+nesting, permission subset, chain length); the structural result of a
+remembered chain is cached per certificate, so a repeated validation costs a
+dict lookup.
+
+The caches are unforgeable [PKI-020]: on the receive path nothing enters or
+refreshes them on behalf of a frame whose own signature has not verified.
+Lookups only read; :meth:`TrustStore.remember` is called by the receive
+pipeline's ``signature`` check once the frame verified, and only then are the
+chain's certificates cached (or moved to the young end of the LRU order).  A
+flood of junk, re-encoded or genuine-but-replayed certificates attached to
+badly signed frames therefore never evicts a certificate a verified frame put
+there.  A cache hit for a carried certificate needs the very same octets, not
+only the same HashedId8.
+
+:meth:`TrustStore.verify_frame` runs the envelope-and-trust checks of the
+station's receive pipeline (:mod:`v2vproto.station.checks`), so it gives the
+verdict, reason and rule the station gives.
 """
 
 from __future__ import annotations
 
 from collections import OrderedDict
-from dataclasses import dataclass
+import hashlib
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from ..reasons import Reason
 from .certificates import Certificate
 from .crypto import hashed_id8
-from .envelope import SignedFrame, parse_envelope, verify_signature
+from .envelope import SignedFrame
 from .errors import SecurityError
 from .pki import load_manifest
-from .time import time64_to_time32
 
-__all__ = ["DEFAULT_MAX_CHAIN_LENGTH", "ChainResult", "TrustStore", "Verdict"]
+__all__ = ["DEFAULT_CACHE_OCTETS", "DEFAULT_CACHE_SIZE", "DEFAULT_MAX_CHAIN_LENGTH", "ChainResult", "TrustStore", "Verdict"]
 
 #: Certificates in a chain, end entity and anchor included [PKI-025].
 DEFAULT_MAX_CHAIN_LENGTH = 3
+#: Certificates the cache holds (anchors aside), and their octets at most [PKI-020], [SEC-007].
+DEFAULT_CACHE_SIZE = 4096
+DEFAULT_CACHE_OCTETS = 16 << 20
 
 
 @dataclass(frozen=True)
 class ChainResult:
-    """The outcome of a chain validation."""
+    """The outcome of a chain validation.  A validated chain ends at its anchor;
+    it also carries, computed once, the HashedId8s of the members the cache
+    holds (all but the anchor) and the SHA-256 of the end entity's octets
+    (the signer input of [SEC-010])."""
 
     ok: bool
     reason: Reason
     rule: str
     chain: tuple[Certificate, ...] = ()
     detail: str = ""
+    cached_keys: tuple[bytes, ...] = field(init=False, repr=False, compare=False)
+    signer_hash: bytes | None = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        ok = self.ok and bool(self.chain)
+        object.__setattr__(self, "cached_keys", tuple(c.hashed_id8 for c in self.chain[:-1]) if ok else ())
+        object.__setattr__(self, "signer_hash", hashlib.sha256(self.chain[0].coer).digest() if ok else None)
 
 
 @dataclass(frozen=True)
@@ -60,54 +88,113 @@ class TrustStore:
     """Anchors, a bounded certificate cache, and cached chain results."""
 
     def __init__(
-        self, *, max_chain_length: int = DEFAULT_MAX_CHAIN_LENGTH, cache_size: int = 4096, cache_octets: int = 16 << 20
+        self,
+        *,
+        max_chain_length: int = DEFAULT_MAX_CHAIN_LENGTH,
+        cache_size: int = DEFAULT_CACHE_SIZE,
+        cache_octets: int = DEFAULT_CACHE_OCTETS,
     ) -> None:
         if max_chain_length < 1:
             raise ValueError("max_chain_length must be >= 1")
+        if cache_size < 1 or cache_octets < 1:
+            raise ValueError("cache_size and cache_octets must be >= 1")
         self.max_chain_length = max_chain_length
         self.cache_size = cache_size
         #: the cache is bounded in octets of certificates too [SEC-007]
         self.cache_octets = cache_octets
-        self._cached_octets = 0
         self._anchors: dict[bytes, Certificate] = {}
         self._cache: OrderedDict[bytes, Certificate] = OrderedDict()
+        self._cached_octets = 0
         self._results: dict[bytes, ChainResult] = {}
+        #: child HashedId8 -> the issuer whose signature on it verified, for the
+        #: certificates the cache holds (filled by remember, emptied by eviction)
+        self._links: dict[bytes, Certificate] = {}
+        self._verifiers: dict[int | None, Any] = {}
 
     # -- contents --------------------------------------------------------------
 
     def add_anchor(self, cert: Certificate) -> None:
         """Trust a self-signed root; its self-signature must verify [PKI-021]."""
         if not cert.is_self_signed:
-            raise SecurityError(Reason.CHAIN_ENDED_AT_UNTRUSTED_ROOT, "a trust anchor must be self-signed", "PKI-021")
+            raise SecurityError(Reason.CHAIN_ENDED_AT_UNTRUSTED_ROOT, "PKI-021", "a trust anchor must be self-signed")
         if not cert.verify_signed_by(None):
-            raise SecurityError(Reason.CRYPTO_VERIFICATION_FAILURE, "anchor self-signature does not verify", "PKI-021")
+            raise SecurityError(Reason.CRYPTO_VERIFICATION_FAILURE, "PKI-021", "anchor self-signature does not verify")
         self._anchors[cert.hashed_id8] = cert
         self._results.clear()
+        self._links.clear()
 
     def add_certificate(self, cert: Certificate) -> Certificate:
-        """Cache a certificate by HashedId8 (LRU-bounded); returns the cached one."""
+        """Cache a certificate by HashedId8 (LRU-bounded in entries and
+        octets); returns the cached one.  For certificates the caller trusts
+        (a PKI directory, a configure request): the receive path caches only
+        through :meth:`remember`."""
         key = cert.hashed_id8
         if key in self._anchors:
             return self._anchors[key]
         existing = self._cache.get(key)
-        if existing is not None:
+        if existing is not None and existing.coer == cert.coer:
             self._cache.move_to_end(key)
             return existing
+        if existing is not None:  # other octets under the same HashedId8: the newer ones
+            self._evict(key)
         self._cache[key] = cert
         self._cached_octets += len(cert.coer)
-        while len(self._cache) > self.cache_size or self._cached_octets > self.cache_octets:
-            old, evicted = self._cache.popitem(last=False)
-            self._cached_octets -= len(evicted.coer)
-            self._results.pop(old, None)
+        cache = self._cache
+        while len(cache) > self.cache_size or (self._cached_octets > self.cache_octets and len(cache) > 1):
+            self._evict(next(iter(cache)))
         return cert
+
+    def _evict(self, key: bytes) -> None:
+        old = self._cache.pop(key)
+        self._cached_octets -= len(old.coer)
+        self._results.pop(key, None)
+        self._links.pop(key, None)
+
+    def remember(self, result: ChainResult) -> None:
+        """Cache (or refresh) a validated chain: called once a frame signed by
+        its end entity has verified [PKI-020].  Every certificate of the
+        chain but the anchor enters the certificate cache, or moves to its
+        young end, and the chain is cached for its end entity."""
+        if not result.ok:
+            raise ValueError("only a validated chain is remembered")
+        cache = self._cache
+        end_entity = result.chain[0]
+        if self._results.get(end_entity.hashed_id8) is result:  # the usual case: refresh only
+            for key in result.cached_keys:
+                if key in cache:
+                    cache.move_to_end(key)
+            return
+        for member in result.chain:
+            key = member.hashed_id8
+            if key in cache and cache[key].coer == member.coer:
+                cache.move_to_end(key)
+            elif key not in self._anchors:
+                self.add_certificate(member)
+        chain = result.chain
+        for child, parent in zip(chain, chain[1:]):
+            if cache.get(child.hashed_id8) is child:  # the links of cached certificates verified
+                self._links[child.hashed_id8] = parent
+        if end_entity.hashed_id8 in cache:  # (a byte budget smaller than one chain may not hold it)
+            self._results[end_entity.hashed_id8] = result
+
+    def memory(self) -> dict[str, int]:
+        """What the store holds: certificates cached and their octets, cached chains, anchors."""
+        return {
+            "certificates": len(self._cache),
+            "certificate_octets": self._cached_octets,
+            "chains": len(self._results),
+            "links": len(self._links),
+            "anchors": len(self._anchors),
+        }
 
     def certificate_from_bytes(
         self, coer: bytes, *, digest: bytes | None = None, decoded: Certificate | None = None
     ) -> Certificate:
-        """The certificate with these octets: the cached one when known, else a
-        fresh decode that is *not* cached.  Only :meth:`validate_chain` caches,
-        once a chain validates, so a flood of junk certificates cannot evict
-        real ones from the bounded cache [PKI-020].
+        """The certificate with these octets: the cached one when known (same
+        HashedId8 *and* the same octets), else a fresh decode that is *not*
+        cached.  Only :meth:`remember` caches, once a frame's signature
+        verified, so a flood of junk certificates cannot evict real ones
+        from the bounded cache [PKI-020].
 
         ``digest`` is the octets' HashedId8 when the caller computed it already
         (:func:`~.envelope.parse_envelope` does, for a frame's signer): the
@@ -126,14 +213,12 @@ class TrustStore:
         return Certificate.from_bytes(coer)
 
     def lookup(self, hashed_id8: bytes) -> Certificate | None:
-        """The anchor or cached certificate with this HashedId8."""
+        """The anchor or cached certificate with this HashedId8.  A read only:
+        the LRU order moves when a verified frame is :meth:`remember`-ed."""
         cert = self._anchors.get(hashed_id8)
         if cert is not None:
             return cert
-        cert = self._cache.get(hashed_id8)
-        if cert is not None:
-            self._cache.move_to_end(hashed_id8)
-        return cert
+        return self._cache.get(hashed_id8)
 
     @property
     def anchors(self) -> tuple[Certificate, ...]:
@@ -144,26 +229,25 @@ class TrustStore:
 
     # -- chains ----------------------------------------------------------------
 
-    def validate_chain(self, cert: Certificate, at_time32: int, candidates: tuple[Certificate, ...] = ()) -> ChainResult:
+    def validate_chain(
+        self, cert: Certificate, at_time32: int, candidates: tuple[Certificate, ...] = (), *, remember: bool = True
+    ) -> ChainResult:
         """Validate ``cert``'s chain at ``at_time32``, a Time32 (TAI seconds):
         callers convert a frame's Time64 ``generationTime`` with
         :func:`~v2vproto.security.time.time64_to_time32` [TIM-004].
 
         ``candidates`` are issuer certificates that arrived with the frame; they
-        may complete the chain.  A chain that validates is cached whole, so
-        the next frame from the same signer costs a dict lookup."""
-        result = self._results.get(cert.hashed_id8)
-        # a cached result is a validated chain, never empty; certificates compare by identity
-        if result is None or result.chain[0] is not cert:
-            result = self._structural(cert, {c.hashed_id8: c for c in candidates})
-            if result.ok:
-                # Only a validated chain is remembered, so both the certificate
-                # cache and the result cache stay bounded under a flood of junk.
-                for member in result.chain:
-                    self.add_certificate(member)
-                self._results[cert.hashed_id8] = result
+        may complete the chain.  A chain that validates is cached whole
+        (:meth:`remember`), so the next call for the same certificate costs a
+        dict lookup: this is the API for certificates the caller holds; the
+        receive path uses :meth:`chain_for` and remembers a chain only once
+        the frame's signature verified (or passes ``remember=False`` and calls
+        :meth:`remember` itself once it has)."""
+        result = self.chain_for(cert, candidates)
         if not result.ok:
             return result
+        if remember:
+            self.remember(result)
         # validity is nested along the chain, so the end entity's window rules
         start, end = cert.validity
         if at_time32 < start:
@@ -171,6 +255,16 @@ class TrustStore:
         if at_time32 > end:
             return ChainResult(False, Reason.CERTIFICATE_EXPIRED, "PKI-024", result.chain, "after validity end")
         return result
+
+    def chain_for(self, cert: Certificate, candidates: tuple[Certificate, ...] = ()) -> ChainResult:
+        """``cert``'s chain to an anchor, its links checked (not its validity at
+        a time): the remembered chain when ``cert`` is the cached certificate,
+        else built and checked afresh.  Caches nothing [PKI-020]."""
+        result = self._results.get(cert.hashed_id8)
+        # a cached result is a validated chain, never empty; certificates compare by identity
+        if result is not None and result.chain[0] is cert:
+            return result
+        return self._structural(cert, {c.hashed_id8: c for c in candidates} if candidates else {})
 
     def _structural(self, cert: Certificate, candidates: dict[bytes, Certificate]) -> ChainResult:
         chain = [cert]
@@ -206,7 +300,10 @@ class TrustStore:
                 return ChainResult(
                     False, Reason.INCONSISTENT_CHAIN_PERMISSIONS, "PKI-022", tuple(chain), "issuer is not a CA"
                 )
-            if not child.verify_signed_by(parent):
+            # an issuer link a verified frame's chain checked already is not
+            # verified again: a new ticket costs one verify, its own [RCV-006]
+            known = self._links.get(child.hashed_id8) is parent and self._cache.get(child.hashed_id8) is child
+            if not known and not child.verify_signed_by(parent):
                 return ChainResult(
                     False,
                     Reason.CRYPTO_VERIFICATION_FAILURE,
@@ -231,56 +328,31 @@ class TrustStore:
     # -- frames ----------------------------------------------------------------
 
     def verify_frame(self, frame: bytes | SignedFrame, *, require_psid: int | None = None) -> Verdict:
-        """Parse (if needed) and verify one frame: signer resolution, chain at
-        the generation time, PSID permission, header consistency, signature."""
-        try:
-            parsed = frame if isinstance(frame, SignedFrame) else parse_envelope(frame)
-        except SecurityError as exc:
-            return Verdict(False, exc.reason, exc.rule, exc.detail)
-        if parsed.generation_time is None:
-            return Verdict(False, Reason.INVALID_INPUT, "SEC-005", "generationTime is absent", parsed)
-        if parsed.expiry_time is not None and parsed.expiry_time <= parsed.generation_time:
-            return Verdict(
-                False, Reason.EXPIRY_TIME_BEFORE_GENERATION_TIME, "SEC-005", "expiryTime not after generationTime", parsed
-            )
-        if require_psid is not None and parsed.psid != require_psid:
-            return Verdict(False, Reason.UNAUTHORIZED_PSID, "SEC-040", f"PSID {parsed.psid} is not ours", parsed)
-        if parsed.signer_kind == "self":
-            return Verdict(False, Reason.CERTIFICATE_NOT_FOUND, "SEC-023", "self-signed frames are not accepted", parsed)
-        if parsed.signer_kind == "certificate":
-            try:
-                extras = tuple(
-                    self.certificate_from_bytes(extra, decoded=read)
-                    for extra, read in zip(parsed.extra_certificates, parsed.certificates[1:])
-                )
-                cert: Certificate | None = self.certificate_from_bytes(
-                    parsed.signer_certificate or b"", digest=parsed.signer_digest, decoded=parsed.certificates[0]
-                )
-            except SecurityError as exc:
-                return Verdict(False, exc.reason, exc.rule, exc.detail, parsed)
-        else:
-            extras = ()
-            assert parsed.signer_digest is not None
-            cert = self.lookup(parsed.signer_digest)
-            if cert is None:
-                return Verdict(
-                    False,
-                    Reason.CERTIFICATE_NOT_FOUND,
-                    "SEC-031",
-                    f"no certificate with HashedId8 {parsed.signer_digest.hex()}",
-                    parsed,
-                )
-        assert cert is not None
-        chain = self.validate_chain(cert, time64_to_time32(parsed.generation_time), extras)
-        if not chain.ok:
-            return Verdict(False, chain.reason, chain.rule, chain.detail, parsed, cert)
-        if parsed.psid not in cert.psid_ssps:
-            return Verdict(
-                False, Reason.UNAUTHORIZED_PSID, "SEC-032", f"certificate does not grant PSID {parsed.psid}", parsed, cert
-            )
-        if not verify_signature(parsed, cert.public_key, cert.coer, signer_cert_hash=cert.sha256):
-            return Verdict(False, Reason.CRYPTO_VERIFICATION_FAILURE, "SEC-010", "signature does not verify", parsed, cert)
-        return Verdict(True, Reason.OK, "SEC-030", "", parsed, cert)
+        """Verify one frame with the envelope-and-trust checks of the receive
+        pipeline (:data:`~v2vproto.station.checks.RECEIVE_CHECKS`, scopes
+        ``envelope`` and ``trust``), in its order and with its rules: parse,
+        PSID ([RCV-003], when ``require_psid`` is given; else the frame's own
+        PSID must be granted), generationTime [RCV-004], expiryTime after it
+        [RLV-004], signer [TRU-001], chain [TRU-002], validity at the
+        generation time [TRU-003], PSID permission [TRU-004], signature
+        [TRU-005].  A verified chain is remembered, as on receive."""
+        # The station package sits above this one (it imports TrustStore), so
+        # the shared table is imported where it is used.
+        from ..station.checks import ENVELOPE, TRUST
+
+        data = frame.frame if isinstance(frame, SignedFrame) else frame
+        verifier = self._verifiers.get(require_psid)
+        if verifier is None:
+            verifier = self._verifiers[require_psid] = _verifier(self, require_psid)
+        verdict, f = verifier.check_frame(data, (ENVELOPE, TRUST))
+        return Verdict(
+            verdict.accepted,
+            verdict.reason,
+            verdict.rule,
+            verdict.detail,
+            getattr(f, "sf", None),
+            f.cert,
+        )
 
     # -- loading ---------------------------------------------------------------
 
@@ -295,6 +367,18 @@ class TrustStore:
         for entry in [*manifest.get("cas", []), *manifest.get("aircraft", [])]:
             store.add_certificate(Certificate.from_bytes((base / entry["certificate"]).read_bytes()))
         return store
+
+
+def _verifier(store: TrustStore, psid: int | None) -> Any:
+    """A station that only checks frames (``check_frame``) against ``store``;
+    without a PSID it leaves out the PSID check, so a frame's own PSID is the
+    one its certificate must grant."""
+    from ..station import ReferenceStation, StationConfig
+    from ..station.checks import RECEIVE_CHECKS
+
+    if psid is None:
+        return ReferenceStation(StationConfig(), store, checks=[c for c in RECEIVE_CHECKS if c.name != "psid"])
+    return ReferenceStation(StationConfig(psid=psid), store)
 
 
 def _permission_problem(child: Certificate, parent: Certificate, below: int, end_entity: bool) -> str:

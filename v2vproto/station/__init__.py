@@ -1,11 +1,13 @@
 """The sans-IO reference station (spec/station.md).
 
 All instants are Time64 (TAI µs since 2004-01-01); configured durations are
-milliseconds.  See :mod:`.station` for the receive pipeline.
+milliseconds.  See :mod:`.station` for the station and :mod:`.checks` for
+its receive pipeline, one ordered table of named checks.
 """
 
 from __future__ import annotations
 
+from .checks import RECEIVE_CHECKS, Check, replace_check, select_checks
 from .config import DEFAULT_CONFIG, StationConfig
 from .lifecycle import TERMINAL, TRANSITIONS, LifecycleError, Role, TxInput, TxState, transition
 from .neighbors import NeighborEntry
@@ -31,9 +33,11 @@ from .verdict import (
 
 __all__ = [
     "AUTHORITY_LEVELS",
+    "Check",
     "CongestionConfig",
     "DEFAULT_CONFIG",
     "DEFAULT_CONGESTION",
+    "RECEIVE_CHECKS",
     "TERMINAL",
     "TRANSITIONS",
     "Event",
@@ -62,7 +66,9 @@ __all__ = [
     "frame_priority",
     "message_priority",
     "peek_payload",
+    "replace_check",
     "rewrite_header",
+    "select_checks",
     "seq_newer",
     "transition",
 ]

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from ..codec import DecodeError, decode_pdu
+from ..errors import RuleError
 from ..reasons import Outcome, Reason
 from ..security.envelope import EnvelopeError, parse_envelope, verify_signature
 from ..security.errors import SecurityError
@@ -108,9 +109,8 @@ def hazard_key(body: dict[str, Any]) -> HazardKey | None:
     return (int(relay["originator"]) if relay else int(body["sender"]), int(resource[1]))
 
 
-class _Refused(Exception):
-    def __init__(self, reason: Reason, rule: str, detail: str) -> None:
-        self.reason, self.rule, self.detail = reason, rule, detail
+class _Refused(RuleError):
+    """A relay check failed: ``(reason, rule, detail)``, a REJECT verdict."""
 
 
 class HazardTable:
@@ -236,7 +236,8 @@ class HazardTable:
         if cert is None:
             raise _Refused(Reason.CERTIFICATE_NOT_FOUND, "HAZ-005", "the origin's signer is unknown")
         assert osf.generation_time is not None
-        chain = store.validate_chain(cert, time64_to_time32(osf.generation_time), ())
+        # the chain enters the cache only once the origin's signature verified [PKI-020]
+        chain = store.validate_chain(cert, time64_to_time32(osf.generation_time), (), remember=False)
         if not chain.ok:
             raise _Refused(chain.reason, "HAZ-005", f"origin chain: {chain.detail}")
         if st.config.psid not in cert.psid_ssps:
@@ -244,6 +245,7 @@ class HazardTable:
         st.verify_count += 1
         if not verify_signature(osf, cert.public_key, cert.coer, signer_cert_hash=cert.sha256):
             raise _Refused(Reason.CRYPTO_VERIFICATION_FAILURE, "HAZ-005", "the origin's signature does not verify")
+        store.remember(chain)
         return cert
 
     def receive_relay(self, st: Any, body: dict[str, Any], cert: Any, info: Any, events: list[Any], age: int, now: int) -> Verdict:

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import enum
 
+from ..errors import RuleError
 from ..reasons import Reason
 
 __all__ = [
@@ -94,14 +95,8 @@ TRANSITIONS: dict[tuple[TxState, tuple[TxInput, Role]], TxState] = {
 }
 
 
-class LifecycleError(Exception):
-    """A (state, input, role) that is not in the table: carries its reason and rule."""
-
-    def __init__(self, reason: Reason, rule: str, detail: str) -> None:
-        self.reason = reason
-        self.rule = rule
-        self.detail = detail
-        super().__init__(f"{reason.name}: {detail} [{rule}]")
+class LifecycleError(RuleError):
+    """A (state, input, role) that is not in the table: ``(reason, rule, detail)``."""
 
 
 def _refusal(state: TxState, inp: TxInput, role: Role) -> LifecycleError:

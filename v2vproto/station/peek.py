@@ -19,6 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..codec import PROTOCOL_VERSION
+from ..errors import RuleError
 from ..reasons import Reason
 
 __all__ = ["PayloadHeader", "PeekError", "peek_fields", "peek_payload", "rewrite_header"]
@@ -41,12 +42,8 @@ class PayloadHeader:
     sequence: int
 
 
-class PeekError(Exception):
-    def __init__(self, reason: Reason, rule: str, detail: str) -> None:
-        self.reason = reason
-        self.rule = rule
-        self.detail = detail
-        super().__init__(detail)
+class PeekError(RuleError):
+    """The payload header cannot be read: ``(reason, rule, detail)`` [RCV-005]."""
 
 
 def peek_payload(payload: bytes) -> PayloadHeader:

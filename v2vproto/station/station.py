@@ -6,17 +6,24 @@ returns is a Time64 too.  Inside the station time never runs backwards: the
 station's clock is the largest ``now`` it was given [RCV-010].
 
 Receive side: :meth:`ReferenceStation.receive` classifies one frame and
-returns a :class:`~.verdict.Verdict`; it never raises [RCV-002].  The pipeline
-runs in the order of [RCV-001] (cheap checks first, so a replayed, stale,
-future-dated or malformed frame never costs a signature verify [RCV-006])::
+returns a :class:`~.verdict.Verdict`; it never raises [RCV-002].  The checks
+are one ordered table of named checks, :data:`~.checks.RECEIVE_CHECKS`
+(see :mod:`.checks`), run in the order of [RCV-001] (cheap checks first, so
+a replayed, stale, future-dated or malformed frame never costs a signature
+verify [RCV-006])::
 
     parse envelope -> PSID -> peek payload header (+ MSG-013 time check)
     -> relevance (future, max age, header expiry) -> replay (check only)
     -> signer resolution, chain, validity at generation time, PSID permission
-    -> signature verify over the received tbsData
+    -> signature verify over the received tbsData (then the chain is cached)
     -> full payload decode -> semantics (check_message, payload expiry,
        station binding, SSP) -> sequence -> lifecycle -> degrade
     -> record replay key, update belief, events
+
+A check that fails raises :class:`~v2vproto.errors.RuleError` (reason, rule,
+detail), turned into the REJECT verdict at this one boundary.
+:meth:`ReferenceStation.check_frame` runs the checks of chosen scopes only
+(``v2v verify``: everything that needs no receive time and no station memory).
 
 Timers: :meth:`handle_timer` expires proposals, commitments and silent
 neighbors; :meth:`next_timer` says when it next needs to run.  ``receive``
@@ -26,29 +33,28 @@ theirs.
 Send side: :meth:`build_beacon`, :meth:`propose`, :meth:`commit`,
 :meth:`abort`, :meth:`clear` return signed frames (bytes) and apply the same
 lifecycle table locally; a step the table forbids raises
-:class:`LocalProtocolError` carrying the same reason code [TX-007].
+:class:`LocalProtocolError` (a :class:`~v2vproto.errors.RuleError`) carrying
+the same reason code [TX-007].
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+from types import MethodType
 from typing import TYPE_CHECKING, Any
 
-from ..codec import DecodeError, encode_pdu, decode_pdu
+from ..codec import encode_pdu
+from ..errors import RuleError
 from ..reasons import Outcome, Reason
-from ..security.certificates import Certificate, Credential
-from ..security.envelope import CertificateMemo, EnvelopeError, SignedFrame, parse_envelope, sign_data, verify_signature
-from ..security.errors import SecurityError
+from ..security.certificates import Credential
+from ..security.envelope import CertificateMemo, SignedFrame, parse_envelope, sign_data
 from ..security.signer import SignerInclusionPolicy
-from ..security.ssp import ssp_permits
-from ..security.time import time64_to_time32
 from ..security.trust import TrustStore
-from ..semantics import check_message
+from .checks import ENVELOPE, PAYLOAD, RECEIVE_CHECKS, RECEIVER, TRUST, Check, Frame, role_of, select_checks
 from .config import DEFAULT_CONFIG, StationConfig
-from .degrade import CAUSE_RULE, degrade_causes, reduced_authority
 from .hazard import HazardEntry, HazardTable
 from .lifecycle import TERMINAL, LifecycleError, Role, TxInput, TxState, input_for, transition
 from .neighbors import NeighborEntry, NeighborTable
-from .peek import PeekError, peek_fields
 from .replay import ReplayCache
 from .sequence import SEQ_MODULUS, SequenceTracker
 from .transactions import Transaction, TransactionInfo, TransactionTable
@@ -60,7 +66,6 @@ from .verdict import (
     InteractionExpired,
     InteractionProposed,
     NeighborExpired,
-    NeighborUpdated,
     ResponderCommitted,
     TxKey,
     Verdict,
@@ -74,38 +79,12 @@ __all__ = ["LocalProtocolError", "ReferenceStation"]
 _REJECT = Outcome.REJECT
 
 
-class LocalProtocolError(Exception):
-    """The station's own send-side step breaks a rule: ``reason``, ``rule``, ``detail``."""
-
-    def __init__(self, reason: Reason, rule: str, detail: str) -> None:
-        self.reason = reason
-        self.rule = rule
-        self.detail = detail
-        super().__init__(f"{reason.name}: {detail} [{rule}]")
+class LocalProtocolError(RuleError):
+    """The station's own send-side step breaks a rule: ``(reason, rule, detail)``."""
 
 
-class _Reject(Exception):
-    """Internal: one check failed (translated into a REJECT verdict at the boundary)."""
-
-    def __init__(self, reason: Reason, rule: str, detail: str = "") -> None:
-        self.reason = reason
-        self.rule = rule
-        self.detail = detail
-
-
-class _Frame:
-    """What is known about the frame being classified (for the verdict)."""
-
-    __slots__ = ("kind", "sender", "signer", "gen", "seq", "tx", "authenticated")
-
-    def __init__(self) -> None:
-        self.kind: str | None = None
-        self.sender: int | None = None
-        self.signer: bytes | None = None
-        self.gen: int | None = None
-        self.seq: int | None = None
-        self.tx: TxKey | None = None
-        self.authenticated = False
+#: The scopes ``v2v verify`` runs: every check that needs no receive time and no station memory.
+FRAME_SCOPES = (ENVELOPE, PAYLOAD, TRUST)
 
 
 class ReferenceStation:
@@ -117,8 +96,14 @@ class ReferenceStation:
         trust_store: TrustStore | None = None,
         credential: Credential | None = None,
         *,
+        checks: Iterable[Check] = RECEIVE_CHECKS,
         verify_memo: VerifyMemo | None = None,
     ) -> None:
+        """``checks`` is the receive pipeline (default :data:`~.checks.RECEIVE_CHECKS`;
+        a faulty implementation replaces one named check, see
+        :func:`~.checks.replace_check`).  Without authentication
+        (``config.authenticate`` false, the ablation [ABL-001]) the ``trust``
+        checks are left out."""
         if config.authenticate and trust_store is None:
             raise ValueError("an authenticating station needs a trust store (or StationConfig(authenticate=False))")
         self.config = config
@@ -141,6 +126,11 @@ class ReferenceStation:
         self._future_tolerance = us.future_tolerance
         self._max_age = {"beacon": us.max_age_beacon, "coordination": us.max_age_coordination}
         self._pending: list[Event] = []
+        #: the receive pipeline, and the checks it runs bound to this station (iterated once per frame)
+        self.checks: tuple[Check, ...] = tuple(checks)
+        self._runs = self._bind(self.checks if config.authenticate else [c for c in self.checks if c.scope != TRUST])
+        self._scoped: dict[frozenset[str], tuple[Any, ...]] = {}
+        self._no_events: list[Event] = []  # a frame's events until the timers gave theirs (never appended to)
         #: signature verifications performed (for the cost rule [RCV-006]); a
         #: result shared through ``verify_memo`` counts as this station's own
         self.verify_count = 0
@@ -187,14 +177,17 @@ class ReferenceStation:
         return tx is not None and tx.info().authoritative(now)
 
     def memory(self) -> dict[str, int]:
-        """Sizes of the bounded structures (entries)."""
-        return {
+        """Sizes of the bounded structures (entries; the trust store's also in octets)."""
+        sizes = {
             "replay_entries": len(self._replay),
             "replay_senders": self._replay.sender_count,
             "sequence_entries": len(self._seq),
             "neighbors": len(self._neighbors),
             "transactions": len(self._tx),
         }
+        if self.trust_store is not None:
+            sizes.update({f"trust_{k}": v for k, v in self.trust_store.memory().items()})
+        return sizes
 
     # ======================================================================
     # time
@@ -253,26 +246,61 @@ class ReferenceStation:
     # receive
     # ======================================================================
 
+    def _bind(self, checks: Iterable[Check]) -> tuple[Any, ...]:
+        return tuple(MethodType(c.run, self) for c in checks)
+
     def receive(self, frame: bytes, now: int) -> Verdict:
         """Classify one received frame at ``now`` (Time64 µs) [GEN-002], [RCV-001]."""
-        info = _Frame()
-        events: list[Event] = []
+        f = Frame(frame, self._no_events)
         try:
             now = self._tick(now)
-            events = self._fire(now)
-            return self._receive(frame, now, info, events)
-        except _Reject as rej:
-            return self._verdict(_REJECT, rej.reason, rej.rule, info, events, detail=rej.detail)
+            f.events = self._fire(now)
+            for run in self._runs:
+                verdict = run(f, now)
+                if verdict is not None:
+                    return verdict
+            detail = "the receive checks gave no verdict (the table ends without its commit check)"
+            return self._verdict(_REJECT, Reason.INVALID_INPUT, "RCV-002", f, f.events, detail=detail)
+        except RuleError as rej:
+            return self._verdict(_REJECT, rej.reason, rej.rule, f, f.events, detail=rej.detail)
         except Exception as exc:  # RCV-002: bad input never raises out of receive
             detail = f"internal error: {type(exc).__name__}: {exc}"
-            return self._verdict(_REJECT, Reason.INVALID_INPUT, "RCV-002", info, events, detail=detail)
+            return self._verdict(_REJECT, Reason.INVALID_INPUT, "RCV-002", f, f.events, detail=detail)
+
+    def check_frame(self, frame: bytes, scopes: Iterable[str] = FRAME_SCOPES) -> tuple[Verdict, Frame]:
+        """Run only the checks of ``scopes`` (in table order) over one frame:
+        its verdict (ACCEPT, reason OK, rule RCV-001 when every one passes) and
+        what the checks learnt (the :class:`~.checks.Frame`: parsed envelope,
+        certificate).  The ``receiver`` scope (receive time, station memory)
+        is never run here, so this changes no belief; a verified chain is
+        remembered by the trust store as on receive.  ``v2v verify`` runs
+        :data:`FRAME_SCOPES`."""
+        key = frozenset(scopes) - {RECEIVER}
+        runs = self._scoped.get(key)
+        if runs is None:
+            chosen = select_checks(self.checks, key)
+            runs = self._scoped[key] = self._bind(chosen if self.config.authenticate else [c for c in chosen if c.scope != TRUST])
+        f = Frame(frame, [])
+        try:
+            for run in runs:
+                run(f, 0)
+        except RuleError as rej:
+            return self._verdict(_REJECT, rej.reason, rej.rule, f, [], detail=rej.detail), f
+        except Exception as exc:  # RCV-002, as for receive
+            detail = f"internal error: {type(exc).__name__}: {exc}"
+            return self._verdict(_REJECT, Reason.INVALID_INPUT, "RCV-002", f, [], detail=detail), f
+        return self._verdict(Outcome.ACCEPT, Reason.OK, "RCV-001", f, [], authority="full", factor=1.0), f
+
+    def _parse_envelope(self, frame: bytes) -> SignedFrame:
+        """The strict envelope parse with this station's certificate memo [RCV-001], [SEC-001]."""
+        return parse_envelope(frame, self._cert_memo)
 
     def _verdict(
         self,
         outcome: Outcome,
         reason: Reason,
         rule: str,
-        info: _Frame,
+        info: Frame,
         events: list[Event],
         *,
         causes: tuple[Reason, ...] = (),
@@ -299,243 +327,12 @@ class ReferenceStation:
             detail,
         )
 
-    def _receive(self, frame: bytes, now: int, info: _Frame, events: list[Event]) -> Verdict:
-        cfg = self.config
-        # -- parse the envelope, once [RCV-001]
-        try:
-            sf = self._parse_envelope(frame)
-        except EnvelopeError as exc:
-            raise _Reject(exc.reason, exc.rule, exc.detail) from None
-        info.signer = sf.signer_digest
-        # -- PSID [RCV-003]
-        if sf.psid != self._psid:
-            raise _Reject(Reason.UNAUTHORIZED_PSID, "RCV-003", f"PSID {sf.psid} is not the protocol's ({cfg.psid})")
-        gen = sf.generation_time
-        if gen is None:  # RCV-004
-            raise _Reject(Reason.INVALID_INPUT, "RCV-004", "the header carries no generationTime")
-        info.gen = gen
-        # -- peek at the payload header [RCV-005]
-        try:
-            kind, sender, hdr_gen_ms, seq = peek_fields(sf.payload)
-        except PeekError as exc:
-            raise _Reject(exc.reason, exc.rule, exc.detail) from None
-        info.kind, info.sender, info.seq = kind, sender, seq
-        if hdr_gen_ms != gen // 1000:  # MSG-013, checked before the verify
-            raise _Reject(
-                Reason.INCONSISTENT_PAYLOAD,
-                "MSG-013",
-                f"payload generationTime {hdr_gen_ms} ms != header {gen} µs // 1000",
-            )
-        # -- relevance [RLV-001]..[RLV-004]
-        if gen > now + self._future_tolerance:
-            raise _Reject(Reason.GENERATION_TIME_TOO_FAR_IN_FUTURE, "RLV-001", f"{gen - now} µs ahead")
-        age = now - gen
-        if age > self._max_age[kind]:
-            raise _Reject(Reason.GENERATION_TIME_TOO_FAR_IN_PAST, "RLV-002", f"{age} µs old")
-        exp = sf.expiry_time
-        if exp is not None:
-            if exp <= gen:
-                raise _Reject(Reason.EXPIRY_TIME_BEFORE_GENERATION_TIME, "RLV-004", "header expiryTime not after generationTime")
-            if now > exp:
-                raise _Reject(Reason.EXPIRY_TIME_IN_PAST, "RLV-003", f"header expiryTime passed {now - exp} µs ago")
-        # -- replay, checked only [RPL-001], [RPL-002], [RPL-004]
-        replay_rule = self._replay.check(sender, kind, gen, seq)
-        if replay_rule is not None:
-            raise _Reject(Reason.REPLAYED_SPDU, replay_rule, "seen before")
-        # -- trust and signature [TRU-001]..[TRU-005]
-        cert: Certificate | None = None
-        if cfg.authenticate:
-            cert = self._authenticate(sf)
-            info.authenticated = True
-        # -- full decode, once, after the verify [RCV-007]
-        try:
-            mkind, body = decode_pdu(sf.payload)
-        except DecodeError as exc:
-            raise _Reject(Reason.INVALID_PAYLOAD, exc.rule, str(exc)) from None
-        if mkind != kind or body["sequenceNumber"] != seq or body["stationId" if kind == "beacon" else "sender"] != sender:
-            raise _Reject(Reason.INVALID_PAYLOAD, "RCV-005", "payload header disagrees with its decode")
-        violation = check_message((mkind, body))
-        if violation is not None:
-            raise _Reject(Reason.INCONSISTENT_PAYLOAD, violation.rule, str(violation))
-        gen_ms = body["generationTime"]
-        now_ms = now // 1000
-        # -- payload expiry [RLV-004], [RLV-005]
-        if kind == "beacon":
-            if now_ms > gen_ms + body["validityMs"]:
-                raise _Reject(Reason.EXPIRY_TIME_IN_PAST, "RLV-005", "beacon validityMs passed")
-        else:
-            not_after = body["validity"]["notAfter"]
-            if not_after <= gen_ms:
-                raise _Reject(Reason.EXPIRY_TIME_BEFORE_GENERATION_TIME, "RLV-004", "validity.notAfter not after generationTime")
-            if now_ms > not_after:
-                raise _Reject(Reason.EXPIRY_TIME_IN_PAST, "RLV-005", "validity.notAfter passed")
-        # -- binding and permissions [TRU-006], [TRU-007]
-        if cert is not None:
-            if cert.station_id != sender:
-                raise _Reject(
-                    Reason.STATION_CERTIFICATE_MISMATCH,
-                    "TRU-006",
-                    f"station {sender} is not the certificate's ({cert.station_id})",
-                )
-            # authentic and its sender's: a copy is a replay from now on, whatever
-            # the verdict [RPL-002]
-            self._replay.record(sender, kind, gen, seq, now)
-        # -- a relayed hazard is judged by its own rules, [HAZ-004] in place of TRU-007 (station/hazard.py)
-        if kind == "coordination" and body.get("hazardRelay") is not None:
-            return self._hazards.receive_relay(self, body, cert, info, events, age, now)
-        if cert is not None:
-            if kind == "coordination" and not ssp_permits(cert.psid_ssps.get(cfg.psid), body["function"]):
-                raise _Reject(Reason.FUNCTION_NOT_PERMITTED_BY_SSP, "TRU-007", f"SSP does not grant {body['function']}")
-        # -- sequence [SEQ-002], [SEQ-003] and lifecycle [LIF-*]
-        plan: tuple[Any, ...] | None = None
-        if kind == "coordination":
-            if not self._seq.coordination_in_order(sender, seq):
-                last = self._seq.last(sender, kind)
-                raise _Reject(Reason.SEQUENCE_REGRESSION, "SEQ-002", f"sequence {seq} is not after {last[0] if last else None}")
-            plan = self._plan(body, sender, gen)
-            info.tx = plan[0]
-        elif not self._seq.beacon_is_newer(sender, seq, gen):
-            if cert is None:
-                self._replay.record(sender, kind, gen, seq, now)
-            return self._verdict(
-                Outcome.ACCEPT,
-                Reason.OUT_OF_ORDER_BEACON,
-                "SEQ-003",
-                info,
-                events,
-                detail="older than the neighbor's belief: not used to update it",
-            )
-        # -- degrade [DEG-001]..[DEG-006]
-        causes = degrade_causes(cfg, kind, body, age)
-        if causes:
-            cap, factor = reduced_authority(cfg, causes)
-        else:
-            cap, factor = "full", 1.0
-        # -- commit: replay key (unauthenticated ablation only), sequence, belief [RPL-002], [BEL-001]
-        if cert is None:
-            self._replay.record(sender, kind, gen, seq, now)
-        self._seq.record(sender, kind, seq, gen, now)
-        if plan is None:
-            entry = NeighborEntry.from_beacon(
-                body,
-                generation_time=gen,
-                now=now,
-                authenticated=info.authenticated,
-                degrade_causes=causes,
-                cap=cap,
-                factor=factor,
-            )
-            evicted = self._neighbors.update(entry)
-            if evicted:
-                for old in evicted:
-                    events.append(NeighborExpired(old.station_id, old.last_heard))
-            events.append(NeighborUpdated(sender, gen, causes))
-        else:
-            events.append(self._apply(plan, sender, body, gen, degraded=bool(causes), now=now))
-            self._hazards.learn_origin(body, sender, gen, now, events)  # [HAZ-012]
-        if causes:
-            return self._verdict(
-                Outcome.DEGRADE,
-                causes[0],
-                CAUSE_RULE[causes[0]],
-                info,
-                events,
-                causes=causes,
-                authority=cap,
-                factor=factor,
-            )
-        return self._verdict(Outcome.ACCEPT, Reason.OK, "RCV-001", info, events, authority="full", factor=1.0)
-
-    def _parse_envelope(self, frame: bytes) -> SignedFrame:
-        """The strict envelope parse with this station's certificate memo [RCV-001], [SEC-001]."""
-        return parse_envelope(frame, self._cert_memo)
-
-    def _authenticate(self, sf: SignedFrame) -> Certificate:
-        """Signer resolution, chain, validity, PSID permission, signature [TRU-001]..[TRU-005]."""
-        store = self.trust_store
-        assert store is not None
-        if sf.signer_kind == "self":
-            raise _Reject(Reason.CERTIFICATE_NOT_FOUND, "TRU-001", "a self-signed frame names no certificate")
-        if sf.signer_kind == "certificate":
-            try:
-                extras: tuple[Certificate, ...] = ()
-                if sf.extra_certificates:  # usually none: skip building the generator
-                    extras = tuple(
-                        store.certificate_from_bytes(extra, decoded=read)
-                        for extra, read in zip(sf.extra_certificates, sf.certificates[1:])
-                    )
-                # the envelope parse read and hashed the signer certificate already
-                cert = store.certificate_from_bytes(
-                    sf.signer_certificate or b"", digest=sf.signer_digest, decoded=sf.certificates[0]
-                )
-            except SecurityError as exc:
-                raise _Reject(exc.reason, "TRU-001", f"{exc.detail} [{exc.rule}]") from None
-        else:
-            extras = ()
-            assert sf.signer_digest is not None
-            found = store.lookup(sf.signer_digest)
-            if found is None:
-                raise _Reject(Reason.CERTIFICATE_NOT_FOUND, "TRU-001", f"no certificate {sf.signer_digest.hex()}")
-            cert = found
-        assert sf.generation_time is not None
-        chain = store.validate_chain(cert, time64_to_time32(sf.generation_time), extras)
-        if not chain.ok:
-            rule = "TRU-003" if chain.reason in (Reason.CERTIFICATE_NOT_YET_VALID, Reason.CERTIFICATE_EXPIRED) else "TRU-002"
-            raise _Reject(chain.reason, rule, f"{chain.detail} [{chain.rule}]")
-        if self.config.psid not in cert.psid_ssps:
-            raise _Reject(Reason.UNAUTHORIZED_PSID, "TRU-004", "the certificate does not grant the PSID")
-        self.verify_count += 1
-        memo = self.verify_memo
-        if not (
-            verify_signature(sf, cert.public_key, cert.coer, signer_cert_hash=cert.sha256) if memo is None else memo.verify(sf, cert)
-        ):
-            raise _Reject(Reason.CRYPTO_VERIFICATION_FAILURE, "TRU-005", "signature does not verify")
-        return cert
-
     # ======================================================================
     # lifecycle
     # ======================================================================
 
-    @staticmethod
-    def _role(tx: Transaction | None, initiator: int, participants: tuple[int, ...], who: int) -> Role:
-        if who == initiator:
-            return Role.INITIATOR
-        if tx is not None:
-            participants = tx.participants
-        if who not in participants:
-            return Role.OUTSIDER
-        committed = tx.committed if tx is not None else set()
-        if who in committed:
-            return Role.COMMITTED_RESPONDER
-        outstanding = {p for p in participants if p != initiator and p not in committed}
-        return Role.FINAL_RESPONDER if outstanding == {who} else Role.RESPONDER
-
-    def _plan(self, body: dict[str, Any], sender: int, gen: int) -> tuple[Any, ...]:
-        """Check a coordination message against the table; nothing changes yet."""
-        key = (body["initiator"], body["transactionId"])
-        inp = input_for(body["lifecycle"])
-        tx = self._tx.get(key)
-        state = TxState.NONE if tx is None else tx.state
-        role = self._role(tx, key[0], tuple(body["participants"]), sender)
-        try:
-            nxt = transition(state, inp, role)
-        except LifecycleError as exc:
-            raise _Reject(exc.reason, exc.rule, exc.detail) from None
-        window = body["validity"]
-        if tx is None:
-            if window["notAfter"] - window["notBefore"] > self.config.max_commitment_validity_ms:
-                raise _Reject(Reason.COMMITMENT_VALIDITY_TOO_LONG, "LIF-011", "validity window too long")
-            if not self._tx.has_room():
-                raise _Reject(Reason.TRANSACTION_TABLE_FULL, "LIF-012", "transaction table full")
-        elif (
-            body["function"] != tx.function
-            or tuple(body["participants"]) != tx.participants
-            or body.get("resource") != tx.resource
-            or window["notBefore"] * 1000 != tx.not_before
-            or (window["notAfter"] + 1) * 1000 != tx.not_after
-        ):
-            raise _Reject(Reason.INCONSISTENT_PAYLOAD, "LIF-010", "terms differ from the proposal's")
-        return key, tx, inp, nxt
+    #: a station's role in a transaction [LIF-003] (see :func:`~.checks.role_of`)
+    _role = staticmethod(role_of)
 
     def _apply(self, plan: tuple[Any, ...], by: int, body: dict[str, Any], gen: int, *, degraded: bool, now: int) -> Event:
         key, tx, inp, nxt = plan
