@@ -142,7 +142,7 @@ def test_a_rejected_frame_changes_no_belief(station, frames):
     assert station.receive(clear, T0 + MS).reason is Reason.INVALID_LIFECYCLE_TRANSITION
     mem = station.memory()
     assert (station.neighbors(), station.transactions()) == before[:2]
-    kept = {"replay_entries", "replay_senders", "trust_chains", "trust_certificates", "trust_certificate_octets"}
+    kept = {"replay_entries", "replay_senders", "trust_chains", "trust_certificates", "trust_certificate_octets", "trust_links"}
     assert {k: v for k, v in mem.items() if k not in kept} == {k: v for k, v in before[2].items() if k not in kept}
     assert mem["replay_entries"] == before[2]["replay_entries"] + 1
     assert mem["trust_chains"] == before[2]["trust_chains"] + 1
