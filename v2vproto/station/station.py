@@ -47,7 +47,7 @@ from ..codec import encode_pdu
 from ..errors import RuleError
 from ..reasons import Outcome, Reason
 from ..security.certificates import Credential
-from ..security.envelope import CertificateMemo, SignedFrame, parse_envelope, sign_data
+from ..security.envelope import CertificateMemo, sign_data
 from ..security.signer import SignerInclusionPolicy
 from ..security.trust import TrustStore
 from .checks import ENVELOPE, PAYLOAD, RECEIVE_CHECKS, RECEIVER, TRUST, Check, Frame, role_of, select_checks
@@ -290,10 +290,6 @@ class ReferenceStation:
             detail = f"internal error: {type(exc).__name__}: {exc}"
             return self._verdict(_REJECT, Reason.INVALID_INPUT, "RCV-002", f, [], detail=detail), f
         return self._verdict(Outcome.ACCEPT, Reason.OK, "RCV-001", f, [], authority="full", factor=1.0), f
-
-    def _parse_envelope(self, frame: bytes) -> SignedFrame:
-        """The strict envelope parse with this station's certificate memo [RCV-001], [SEC-001]."""
-        return parse_envelope(frame, self._cert_memo)
 
     def _verdict(
         self,
