@@ -52,6 +52,10 @@ class Step:
     tx_checks: tuple[str, ...] = ()
     #: the oracle's response (``id`` removed), filled at catalog build time
     expected: dict[str, Any] | None = None
+    #: the answer the case states, in the grammar of
+    #: :mod:`conformance.cases.expect` ("REJECT INVALID_INPUT", "neighbors:
+    #: 1002 seq 1 full", ...); the oracle must agree at build time
+    expect: str | None = None
 
     def request(self) -> dict[str, Any]:
         return {"op": self.op, **self.fields}
@@ -91,7 +95,7 @@ class Case:
             **self.summary(),
             "parameters": self.parameters,
             "trace": [
-                {"role": s.role, "note": s.note, "request": s.request(), "expected": s.expected, "txChecks": list(s.tx_checks)}
+                {"role": s.role, "note": s.note, "expect": s.expect, "request": s.request(), "expected": s.expected, "txChecks": list(s.tx_checks)}
                 for s in self.steps
             ],
         }

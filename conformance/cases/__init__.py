@@ -3,9 +3,11 @@
 :func:`catalog` builds every family's cases (:mod:`.families`) on the suite's
 environment (:mod:`.env`) and fills in each step's expected answer by running
 the case's trace through a fresh reference oracle, in process
-(:class:`conformance.iut.ReferenceIut`).  Expected answers are therefore
-never written by hand; the tests check that they make sense (a tampered frame
-is REJECT, a replay is REPLAYED_SPDU, ...).
+(:class:`conformance.iut.ReferenceIut`).  Each step also *states* its
+expected answer (:mod:`.expect`: on the step, or for the older cases in
+:data:`.expected.EXPECTED`), and the oracle must agree: a disagreement, or a
+step that states nothing, is a build-time error.  The oracle's full answer is
+what the runner compares with; the statement is what keeps the oracle honest.
 """
 
 from __future__ import annotations
@@ -17,6 +19,9 @@ from typing import Any
 from ..model import Case, Step
 from .env import IUT_ID, PEER2, _pem, environment
 from .families import FAMILIES
+from .pinning import pinning_family
+
+FAMILIES["pinning"] = pinning_family
 from .txchecks import check_trigger
 
 __all__ = ["FAMILIES", "catalog", "configure_for", "configure_for_receiver", "coverage", "oracle_answers", "tx_checker"]
@@ -49,9 +54,16 @@ def configure_for_receiver() -> dict[str, Any]:
     return fields
 
 
-def oracle_answers(case: Case) -> tuple[Step, ...]:
-    """``case``'s steps with the reference oracle's answers filled in."""
+def oracle_answers(case: Case, check_expectations: bool = True) -> tuple[Step, ...]:
+    """``case``'s steps with the reference oracle's answers filled in; each
+    must be what the step states (:func:`.expect.check`)."""
     from ..iut import ReferenceIut
+    from . import expect as _expect
+    from .expected import EXPECTED
+
+    table = EXPECTED.get(case.id)
+    if check_expectations and table is not None and len(table) != len(case.steps):
+        raise _expect.ExpectationError(f"{case.id}: the expectation table has {len(table)} entries for {len(case.steps)} steps")
 
     oracle = ReferenceIut()
     n = 0
@@ -69,9 +81,12 @@ def oracle_answers(case: Case) -> tuple[Step, ...]:
             raise RuntimeError(f"{case.id}: the oracle refused {op}: {answer['error']}")
     steps = []
     tx_state: dict[str, Any] = {}
-    for step in case.steps:
+    for i, step in enumerate(case.steps):
         answer = ask(step.op, step.fields)
-        done = replace(step, expected=answer)
+        stated = step.expect if step.expect is not None else (table[i] if table is not None else None)
+        if check_expectations:
+            _expect.check(case, i, step, stated, answer)
+        done = replace(step, expected=answer, expect=stated)
         if step.op == "trigger" and answer["ok"]:
             problems = check_trigger(done, answer, tx_state)
             if problems:  # the oracle must pass its own transmit checks

@@ -49,24 +49,28 @@ RX_ALL = ("rx.beacon", "rx.coordination")
 # -- step helpers -------------------------------------------------------------------
 
 
-def rx(frame: bytes, t: int, note: str, role: str = "test") -> Step:
-    return Step("rx", {"time": t, "frame": b64encode(frame)}, role, note)
+# ``expect`` (optional everywhere): the answer the step states, in the grammar
+# of conformance/cases/expect.py; the oracle must give exactly it.
 
 
-def pre(frame: bytes, t: int, note: str) -> Step:
-    return rx(frame, t, note, "preamble")
+def rx(frame: bytes, t: int, note: str, role: str = "test", expect: str | None = None) -> Step:
+    return Step("rx", {"time": t, "frame": b64encode(frame)}, role, note, expect=expect)
 
 
-def tick(t: int, note: str = "advance the clock", role: str = "test") -> Step:
-    return Step("tick", {"time": t}, role, note)
+def pre(frame: bytes, t: int, note: str, expect: str | None = None) -> Step:
+    return rx(frame, t, note, "preamble", expect)
 
 
-def query(what: str, t: int, note: str = "") -> Step:
-    return Step("query", {"what": what, "time": t}, "check", note or f"read the {what}")
+def tick(t: int, note: str = "advance the clock", role: str = "test", expect: str | None = None) -> Step:
+    return Step("tick", {"time": t}, role, note, expect=expect)
 
 
-def trigger(action: str, t: int, note: str, checks: tuple[str, ...] = (), role: str = "test", **fields: Any) -> Step:
-    return Step("trigger", {"time": t, "action": action, **fields}, role, note, tx_checks=checks)
+def query(what: str, t: int, note: str = "", expect: str | None = None) -> Step:
+    return Step("query", {"what": what, "time": t}, "check", note or f"read the {what}", expect=expect)
+
+
+def trigger(action: str, t: int, note: str, checks: tuple[str, ...] = (), role: str = "test", expect: str | None = None, **fields: Any) -> Step:
+    return Step("trigger", {"time": t, "action": action, **fields}, role, note, tx_checks=checks, expect=expect)
 
 
 def flip(frame: bytes, index: int, mask: int = 0x01) -> bytes:

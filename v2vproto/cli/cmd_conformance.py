@@ -23,6 +23,8 @@ answers (spec/iut-protocol.md).
          already listening on TCP (--iut-tcp)
   fuzz   send it mutated and adversarial frames; report accepted invalid
          frames, missed expiries, crashes and hangs, with reproducers
+  mutate mutation analysis: how many bugs planted in the reference the
+         suite catches (needs pip install 'v2vproto[mutation]')
 
 Case IDs are <RULE>-<letter>, the rule being the one the case is mainly
 about (e.g. RPL-001-a); -k selects by ID, glob, family or rule ID.
@@ -92,6 +94,44 @@ def register(sub: argparse._SubParsersAction) -> None:
     fp.add_argument("--request-timeout", type=float, default=5.0, metavar="S", help="per-request timeout in seconds; no answer is a hang (default 5)")
     fp.add_argument("--json", action="store_true", help="the report as JSON on standard output (the summary goes to standard error)")
     fp.set_defaults(func=run_fuzz)
+
+    mp = csub.add_parser("mutate", help="mutation analysis of the reference: the suite's power", description=MUTATE_DESCRIPTION, epilog=MUTATE_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    mp.add_argument("--sample", type=int, default=None, metavar="N", help="run N mutants drawn with --seed (default: every mutant)")
+    mp.add_argument("--seed", type=int, default=0, help="seed of the sample (default 0)")
+    mp.add_argument("--file", action="append", default=[], metavar="GLOB", help="only mutants of files matching GLOB (e.g. '*/replay.py'); repeatable")
+    mp.add_argument("--mutant", action="append", default=[], metavar="ID", help="only the mutant(s) with this ID (or ID prefix), as the report shows it; repeatable")
+    _selection(mp)
+    mp.add_argument("--min-score", type=float, default=0.95, metavar="F", help="exit 1 below this score, killed / non-equivalent (default 0.95)")
+    mp.add_argument("--list", action="store_true", help="list the mutants without running them")
+    mp.add_argument("--json", metavar="FILE", dest="json_file", help="write the JSON report (- for standard output)")
+    mp.add_argument("--force", action="store_true", help="overwrite an existing report file")
+    mp.add_argument("--show", type=int, default=40, metavar="N", help="survivors listed in the summary (default 40)")
+    mp.add_argument("--no-progress", action="store_true", help="no progress bar")
+    mp.set_defaults(func=run_mutate)
+
+
+MUTATE_DESCRIPTION = """\
+Mutation analysis of the reference implementation: plant one realistic bug at
+a time (cosmic-ray's operators: a boundary, an off-by-one, a sign, a
+negation, a wrong connective, a skipped loop) in the station, the
+receive-side security checks and the reference adapter's transmit side, and
+run the suite against each mutant in this process.  The expected answers are
+fixed before any code is mutated and only the IUT runs the mutant, never the
+oracle.  A mutant is killed when a case fails against it (strictly: another
+reason code counts), equivalent when conformance/mutation_equivalents.toml
+says why no case can tell it apart, survived otherwise.
+"""
+
+MUTATE_EPILOG = """\
+examples:
+  v2v conformance mutate                              every mutant (minutes)
+  v2v conformance mutate --sample 40 --seed 1         a bounded sample (CI)
+  v2v conformance mutate --file '*/replay.py' --json mutants.json
+  v2v conformance mutate --list --file '*/degrade.py' the mutants, not run
+
+exit status: 0 when the score (killed / non-equivalent mutants) is at least
+--min-score, 1 below it, 2 on bad usage or without cosmic-ray.
+"""
 
 
 FUZZ_EPILOG = """\
@@ -252,3 +292,75 @@ def run_fuzz(args: argparse.Namespace) -> int:
     if args.json:
         emit_json(report.as_json())
     return ExitCode.OK if report.ok else ExitCode.FAILURE
+
+
+def run_mutate(args: argparse.Namespace) -> int:
+    import fnmatch
+    from pathlib import Path
+
+    from rich.table import Table
+
+    from conformance import mutation
+
+    if args.sample is not None and args.sample < 1:
+        raise CliError("--sample must be positive")
+    if not 0 <= args.min_score <= 1:
+        raise CliError("--min-score must be within 0..1")
+    if args.json_file and args.json_file != "-" and Path(args.json_file).exists() and not args.force:
+        raise CliError(f"{args.json_file}: already exists (use --force to overwrite)")
+    modules = list(mutation.SCOPE)
+    if args.file:
+        modules = [m for m in modules if any(fnmatch.fnmatchcase(mutation._display_path(mutation._module_path(m)), g) for g in args.file)]
+        if not modules:
+            raise CliError(f"no mutated file matches {' '.join(args.file)!r}: the files are {', '.join(mutation._display_path(mutation._module_path(m)) for m in mutation.SCOPE)}")
+    try:
+        if args.list:
+            mutants = mutation.enumerate_mutants(modules)
+            if args.mutant:
+                mutants = [m for m in mutants if any(m.ident.startswith(p) for p in args.mutant)]
+            for m in mutants:
+                out.print(escape(f"{m.ident}  {m.function}: {m.original}"), highlight=False)
+            err.print(f"{len(mutants)} mutants")
+            return ExitCode.OK
+        from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
+
+        progress = progress_bar(
+            TextColumn("[bold]mutants"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TextColumn("{task.fields[last]}"),
+            disable=args.no_progress or not err.is_terminal,
+        )
+        with progress:
+            task = progress.add_task("mutate", total=None, last="")
+
+            def on_result(r: Any, i: int, n: int) -> None:
+                progress.update(task, total=n, completed=i, last=f"{r.status} {r.mutant.path}:{r.mutant.line}")
+
+            report = mutation.run_mutation(modules=modules, sample=args.sample, seed=args.seed, case_patterns=args.select, only=args.mutant, on_result=on_result)
+    except mutation.MutationToolMissing as exc:
+        raise CliError(str(exc)) from None
+    console = err if args.json_file == "-" else out
+    for title, rows in (("by file", report.by_file()), ("by rule", report.by_rule())):
+        table = Table(title=f"mutants {title}")
+        for col in (title.split()[-1], "mutants", "killed", "survived", "equivalent", "score"):
+            table.add_column(col, justify="left" if col in ("file", "rule") else "right")
+        for key, c in rows.items():
+            table.add_row(key, str(c["mutants"]), str(c["killed"]), str(c["survived"]), str(c["equivalent"]), f"{c['score']:.3f}")
+        console.print(table)
+    survivors = [r for r in report.results if r.status == "survived"]
+    for r in survivors[: args.show]:
+        m = r.mutant
+        console.print(escape(f"survived {m.ident} {m.function}: {m.original}  =>  {r.mutated}  ({r.detail})"), highlight=False)
+    if len(survivors) > args.show:
+        console.print(f"... and {len(survivors) - args.show} more survivors (--json for all)")
+    for e in report.stale_equivalents:
+        console.print(escape(f"stale equivalent (no such mutant now): {e['file']} {e['function']}: {e['original']}"), highlight=False)
+    c = report.counts()
+    sample = f" (a sample of {c['mutants']} of {report.total_mutants})" if report.sampled else ""
+    console.print(
+        f"mutation score {c['score']:.3f}: {c['killed']} killed, {c['survived']} survived, {c['equivalent']} equivalent of {c['mutants']} mutants{sample}, "
+        f"{report.seconds:.1f} s ({report.baseline_seconds:.1f} s baseline)"
+    )
+    if args.json_file:
+        from ._common import write_output
+
+        write_output(args.json_file, (json.dumps(report.to_json(), indent=2) + "\n").encode(), force=args.force)
+    return ExitCode.OK if report.score >= args.min_score and not report.stale_equivalents else ExitCode.FAILURE

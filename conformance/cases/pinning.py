@@ -1,0 +1,327 @@
+"""Cases that pin behaviour down (issue 15): every number of a rule tested at
+it and on both sides of it, the instants a rule could wrongly be measured
+from kept apart, each message class a rule applies to, each cause of a
+verdict on its own.
+
+Written as tables: each row is one case, and every step states its expected
+answer (``expect=``, :mod:`.expect`), which the oracle must give.  IDs take
+the next free letter of their rule (:func:`_ids`), in the order written.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import Any
+
+from ..model import Case, Step
+from .env import IUT_ID, MS, OPERATOR, PEER, PEER2, S, T0, Environment
+from .families import RX_ALL, query, rx, tick, trigger
+
+__all__ = ["pinning_family"]
+
+US = 1  # one microsecond, the finest instant a Time64 has
+
+#: the first letter each rule's cases here take (the letters before are the
+#: cases of conformance/cases/families.py)
+_FIRST_FREE = {
+    "RLV-001": "e", "RLV-002": "f", "RLV-003": "b", "RLV-004": "c", "RLV-005": "c",
+    "DEG-001": "c", "DEG-002": "d", "DEG-004": "c", "DEG-005": "c", "DEG-006": "c",
+    "BEL-002": "b", "LIF-005": "b", "LIF-006": "c", "LIF-011": "b", "TX-001": "c",
+    "RPL-003": "a", "SEQ-004": "b", "RCV-010": "b", "TX-003": "c", "LIF-012": "b",
+    "BEL-003": "b", "RPL-004": "b",
+}
+
+
+class _ids:
+    """Case IDs: ``<RULE>-<letter>``, the next free letter of the rule."""
+
+    def __init__(self) -> None:
+        self.next: dict[str, str] = dict(_FIRST_FREE)
+
+    def __call__(self, rule: str) -> str:
+        letter = self.next.get(rule, "a")
+        self.next[rule] = chr(ord(letter) + 1)
+        return f"{rule}-{letter}"
+
+
+def _ms(us: int) -> str:
+    return f"{us / 1000:g} ms"
+
+
+def pinning_family(env: Environment) -> Iterator[Case]:
+    F = "pinning"
+    t = T0
+    ids = _ids()
+    B = ("rx.beacon",)
+    BQ = ("rx.beacon", "query.neighbors")
+    D = ("rx.beacon", "degrade", "query.neighbors")
+
+    def case(rule: str, rules: tuple[str, ...], description: str, steps: list[Step], requires: tuple[str, ...] = B, parameters: dict[str, Any] | None = None) -> Case:
+        return Case(ids(rule), F, (rule, *rules), description, tuple(steps), requires, parameters or {})
+
+    # -- RLV-001: future tolerance 100 ms, measured on the envelope's µs ------------
+    for ahead, verdict in ((100 * MS, "ACCEPT OK"), (100 * MS + US, "REJECT GENERATION_TIME_TOO_FAR_IN_FUTURE")):
+        yield case(
+            "RLV-001",
+            ("RCV-004",),
+            f"a beacon generated {_ms(ahead)} after the receive time is {verdict.split()[-1]} (tolerance 100 ms, to the µs of the envelope's generationTime)",
+            [rx(env.beacon(OPERATOR, t + ahead, 1), t, f"generationTime receive time + {_ms(ahead)}", expect=verdict)],
+        )
+    for ahead, verdict in ((100 * MS, "ACCEPT OK"), (100 * MS + US, "REJECT GENERATION_TIME_TOO_FAR_IN_FUTURE")):
+        yield case(
+            "RLV-001",
+            (),
+            f"a PROPOSE generated {_ms(ahead)} after the receive time: {verdict} (coordination has the same tolerance)",
+            [rx(env.coordination("propose", OPERATOR, t + ahead, 1), t, f"PROPOSE generated receive time + {_ms(ahead)}", expect=verdict)],
+            RX_ALL,
+        )
+
+    # -- RLV-002: maximum age per class; DEG-001: the tactical deadline 250 ms -----------
+    for age, verdict in (
+        (1000 * MS, "DEGRADE DEGRADED_PAST_DEADLINE advisory"),
+        (1000 * MS + US, "REJECT GENERATION_TIME_TOO_FAR_IN_PAST"),
+    ):
+        yield case(
+            "RLV-002",
+            ("DEG-001",),
+            f"a beacon {_ms(age)} old: {verdict} (beacon maximum age 1000 ms)",
+            [rx(env.beacon(OPERATOR, t, 1, validityMs=5000), t + age, f"received {_ms(age)} after generation", expect=verdict)],
+        )
+    for age, verdict in (
+        (2000 * MS, "DEGRADE DEGRADED_PAST_DEADLINE advisory"),
+        (2000 * MS + US, "REJECT GENERATION_TIME_TOO_FAR_IN_PAST"),
+    ):
+        yield case(
+            "RLV-002",
+            ("DEG-001",),
+            f"a PROPOSE {_ms(age)} old: {verdict} (coordination maximum age 2000 ms)",
+            [rx(env.coordination("propose", OPERATOR, t, 1), t + age, f"received {_ms(age)} after generation", expect=verdict)],
+            RX_ALL,
+        )
+    for age, verdict in ((250 * MS, "ACCEPT OK"), (250 * MS + US, "DEGRADE DEGRADED_PAST_DEADLINE advisory")):
+        yield case(
+            "DEG-001",
+            ("GEN-004",),
+            f"a beacon {_ms(age)} old: {verdict} (the deadline is 250 ms, generation to receipt)",
+            [rx(env.beacon(OPERATOR, t, 1), t + age, f"received {_ms(age)} after generation", expect=verdict), query("neighbors", t + age, expect=f"neighbors: 1002 seq 1 {'limited' if age == 250 * MS else 'advisory'}")],
+            D,
+        )
+    yield case(
+        "DEG-001",
+        (),
+        "a PROPOSE 250 ms + 1 µs old is DEGRADED_PAST_DEADLINE too (the deadline applies to coordination)",
+        [rx(env.coordination("propose", OPERATOR, t, 1), t + 250 * MS + US, "received 250.001 ms after generation", expect="DEGRADE DEGRADED_PAST_DEADLINE advisory")],
+        RX_ALL + ("degrade",),
+    )
+
+    # -- RLV-005: payload expiry, in ms of the receive time --------------------------------
+    for late, verdict in ((300 * MS + 999 * US, "DEGRADE DEGRADED_PAST_DEADLINE advisory"), (301 * MS, "REJECT EXPIRY_TIME_IN_PAST")):
+        yield case(
+            "RLV-005",
+            ("MSG-010",),
+            f"a beacon of validityMs 300 received {_ms(late)} after generation: {verdict} (expired once the receive time in ms passes generation + validityMs)",
+            [rx(env.beacon(OPERATOR, t, 1, validityMs=300), t + late, f"received {_ms(late)} after generation", expect=verdict)],
+        )
+    for late, verdict in ((500 * MS + 999 * US, "DEGRADE DEGRADED_PAST_DEADLINE advisory"), (501 * MS, "REJECT EXPIRY_TIME_IN_PAST")):
+        yield case(
+            "RLV-005",
+            ("MSG-031",),
+            f"a PROPOSE of a 500 ms window received {_ms(late)} after it starts: {verdict} (notAfter is inclusive, in ms)",
+            [rx(env.coordination("propose", OPERATOR, t, 1, validity_ms=500), t + late, f"received {_ms(late)} after generation", expect=verdict)],
+            RX_ALL,
+        )
+
+    # -- RLV-003 / RLV-004: the header's expiryTime ----------------------------------------
+    signed = lambda exp: env.sign(env.beacon_value(OPERATOR, t, 1), OPERATOR, t, expiry_time=exp)  # noqa: E731
+    for at, verdict in ((100 * MS, "ACCEPT OK"), (100 * MS + US, "REJECT EXPIRY_TIME_IN_PAST")):
+        yield case(
+            "RLV-003",
+            (),
+            f"a header expiryTime of generation + 100 ms, received at generation + {_ms(at)}: {verdict}",
+            [rx(signed(t + 100 * MS), t + at, f"received {_ms(at)} after generation", expect=verdict)],
+        )
+    yield case("RLV-004", ("SEC-005",), "a header expiryTime 1 µs after generationTime is valid: ACCEPT", [rx(signed(t + US), t, "expiryTime = generationTime + 1 µs, received at once", expect="ACCEPT OK")])
+
+    # -- DEG-002, DEG-004, DEG-005: each bound at and past it, each cause alone -----------
+    bounds = (
+        ("DEG-002", "navIntegrity__horizontalProtectionLevel", 500, 501, "DEGRADED_LOW_INTEGRITY advisory", "HPL"),
+        ("DEG-002", "navIntegrity__verticalProtectionLevel", 750, 751, "DEGRADED_LOW_INTEGRITY advisory", "VPL"),
+        ("DEG-005", "kinematics__horizontalAccuracy", 300, 301, "DEGRADED_LOW_ACCURACY limited", "horizontal accuracy"),
+        ("DEG-005", "kinematics__verticalAccuracy", 450, 451, "DEGRADED_LOW_ACCURACY limited", "vertical accuracy"),
+        ("DEG-005", "kinematics__speedAccuracy", 500, 501, "DEGRADED_LOW_ACCURACY limited", "speed accuracy"),
+        ("DEG-004", "awareness__ownTrackQuality", 50, 49, "DEGRADED_LOW_CONFIDENCE limited", "own-track quality"),
+        ("DEG-004", "intent__confidence", 50, 49, "DEGRADED_LOW_CONFIDENCE limited", "intent confidence"),
+    )
+    for rule, path, ok, bad, degraded, label in bounds:
+        yield case(
+            rule,
+            (),
+            f"{label} {ok} is within the bound (ACCEPT), {bad} is past it (DEGRADE {degraded.split()[0]})",
+            [
+                rx(env.beacon(OPERATOR, t, 1, **{path: ok}), t, f"{label} {ok}", expect="ACCEPT OK"),
+                rx(env.beacon(OPERATOR, t + 100 * MS, 2, **{path: bad}), t + 100 * MS, f"{label} {bad}", expect=f"DEGRADE {degraded}"),
+                query("neighbors", t + 100 * MS, expect=f"neighbors: 1002 seq 2 {degraded.split()[-1]}"),
+            ],
+            D,
+        )
+    from v2vproto.station.neighbors import DISTANCE_UNAVAILABLE, SPEED_ACCURACY_UNAVAILABLE
+
+    for path, value, label in (
+        ("kinematics__verticalAccuracy", DISTANCE_UNAVAILABLE, "vertical accuracy"),
+        ("kinematics__speedAccuracy", SPEED_ACCURACY_UNAVAILABLE, "speed accuracy"),
+    ):
+        yield case("DEG-005", ("MSG-002",), f"a {label} at its unavailable sentinel ({value}) is low accuracy", [rx(env.beacon(OPERATOR, t, 1, **{path: value}), t, f"{label} unavailable", expect="DEGRADE DEGRADED_LOW_ACCURACY limited")], D)
+    for status, verdict in (("noFix", "DEGRADE DEGRADED_LOW_INTEGRITY advisory"), ("differential", "ACCEPT OK"), ("rtkFixed", "ACCEPT OK")):
+        yield case("DEG-002", (), f"gnssStatus {status}: {verdict}", [rx(env.beacon(OPERATOR, t, 1, navIntegrity__gnssStatus=status), t, f"gnssStatus {status}", expect=verdict)], D)
+    for flags, verdict in ((b"\xc0", "DEGRADE DEGRADED_LOW_INTEGRITY advisory"), (b"\x40", "DEGRADE DEGRADED_LOW_INTEGRITY advisory"), (b"\xbf", "ACCEPT OK")):
+        yield case("DEG-002", (), f"integrityFlags {flags.hex()}: the alert bit (0x40) {'set' if flags[0] & 0x40 else 'clear'}: {verdict}", [rx(env.beacon(OPERATOR, t, 1, navIntegrity__integrityFlags=(flags, 8)), t, f"integrityFlags {flags.hex()}", expect=verdict)], D)
+
+    # -- DEG-006: the most severe cause is the reason, the lowest cap the authority -------
+    pairs = (
+        ({"navIntegrity__jammingDetected": True, "kinematics__horizontalAccuracy": 400}, 0, "DEGRADED_LOW_INTEGRITY advisory", "low integrity and low accuracy"),
+        ({"kinematics__horizontalAccuracy": 400}, 400 * MS, "DEGRADED_PAST_DEADLINE advisory", "late and low accuracy"),
+        ({"navIntegrity__jammingDetected": True}, 400 * MS, "DEGRADED_LOW_INTEGRITY advisory", "late and low integrity"),
+        ({"intent__confidence": 30, "navIntegrity__spoofingSuspected": True}, 0, "DEGRADED_SPOOFING_SUSPECTED none", "spoofing suspected and low confidence"),
+        ({"intent__confidence": 30}, 400 * MS, "DEGRADED_PAST_DEADLINE advisory", "late and low confidence"),
+    )
+    for overrides, late, degraded, label in pairs:
+        yield case(
+            "DEG-006",
+            (),
+            f"{label}: DEGRADE {degraded}",
+            [rx(env.beacon(OPERATOR, t, 1, **overrides), t + late, label, expect=f"DEGRADE {degraded}"), query("neighbors", t + late, expect=f"neighbors: 1002 seq 1 {degraded.split()[-1]}")],
+            D,
+        )
+
+    # -- BEL-002: a neighbor expires 3 s after it was last heard (receipt, not generation) -
+    yield case(
+        "BEL-002",
+        ("BEL-001",),
+        "a neighbor expires 3000 ms after its last receipt, not its generation: heard at +200 ms, still there at 3199.999 ms, gone at 3200 ms",
+        [
+            rx(env.beacon(OPERATOR, t, 1), t + 200 * MS, "beacon generated at T0, received 200 ms later", expect="ACCEPT OK"),
+            tick(t + 3000 * MS, "3 s after generation", expect="expired: none"),
+            tick(t + 3200 * MS - US, "1 µs before 3 s after receipt", expect="expired: none"),
+            query("neighbors", t + 3200 * MS - US, "authority lapsed at validUntil (BEL-004), the entry stays", expect="neighbors: 1002 seq 1 none"),
+            tick(t + 3200 * MS, "3 s after receipt", expect="expired: neighbor 1002"),
+            query("neighbors", t + 3200 * MS, expect="neighbors: none"),
+        ],
+        ("rx.beacon", "query.neighbors", "timers"),
+    )
+    yield case(
+        "BEL-002",
+        (),
+        "each beacon renews the neighbor: a second one 2 s later keeps it 3 s past that",
+        [
+            rx(env.beacon(OPERATOR, t, 1), t, "beacon seq 1", expect="ACCEPT OK"),
+            rx(env.beacon(OPERATOR, t + 2 * S, 2), t + 2 * S, "beacon seq 2, 2 s later", expect="ACCEPT OK"),
+            tick(t + 4 * S, "4 s", expect="expired: none"),
+            tick(t + 5 * S, "5 s: 3 s after the second", expect="expired: neighbor 1002"),
+        ],
+        ("rx.beacon", "timers"),
+    )
+
+    # -- LIF-005: the proposal timeout counts from generation, bounded by the window -------
+    P = lambda t_, seq=1, **kw: env.coordination("propose", OPERATOR, t_, seq, **{"participants": (OPERATOR, PEER), **kw})  # noqa: E731
+    by = lambda lc, who, t_, seq, **kw: env.coordination(lc, who, t_, seq, initiator=OPERATOR, **{"participants": (OPERATOR, PEER), **kw})  # noqa: E731
+    TR = RX_ALL + ("query.transactions", "timers")
+    yield case(
+        "LIF-005",
+        (),
+        "a proposal generated at T0 and received 200 ms later times out 1000 ms after its generation, not its receipt",
+        [
+            rx(P(t), t + 200 * MS, "PROPOSE generated at T0, received at +200 ms", expect="ACCEPT OK"),
+            tick(t + 1000 * MS - US, "1 µs before the timeout", expect="expired: none"),
+            tick(t + 1000 * MS, "1000 ms after generation", expect="expired: transaction 1002/7"),
+            query("transactions", t + 1000 * MS, expect="transactions: 1002/7 expired"),
+        ],
+        TR,
+    )
+    yield case(
+        "LIF-005",
+        ("LIF-006",),
+        "a proposal whose window (inclusive, in ms) ends before the timeout expires at the window's end: 500 ms window, gone at 501 ms",
+        [
+            rx(P(t, validity_ms=500), t, "PROPOSE with a 500 ms window", expect="ACCEPT OK"),
+            tick(t + 501 * MS - US, "500.999 ms", expect="expired: none"),
+            tick(t + 501 * MS, "501 ms", expect="expired: transaction 1002/7"),
+        ],
+        TR,
+    )
+    yield case(
+        "LIF-006",
+        (),
+        "a commitment of a 3000 ms window ends at 3001 ms (the window is inclusive, in ms)",
+        [
+            rx(P(t, validity_ms=3000), t, "PROPOSE with a 3 s window", expect="ACCEPT OK"),
+            rx(by("commit", PEER, t + 100 * MS, 1, validity_ms=3000), t + 100 * MS, "COMMIT by 1003", expect="ACCEPT OK"),
+            tick(t + 3001 * MS - US, "3000.999 ms", expect="expired: none"),
+            query("transactions", t + 3001 * MS - US, expect="transactions: 1002/7 committed"),
+            tick(t + 3001 * MS, "3001 ms", expect="expired: transaction 1002/7"),
+            query("transactions", t + 3001 * MS, expect="transactions: 1002/7 expired"),
+        ],
+        TR,
+    )
+    # -- LIF-011: the commitment bound, at and past it --------------------------------------
+    for window, verdict in ((30_000, "ACCEPT OK"), (30_001, "REJECT COMMITMENT_VALIDITY_TOO_LONG")):
+        yield case("LIF-011", (), f"a PROPOSE with a {window} ms window: {verdict} (bound 30000 ms)", [rx(P(t, validity_ms=window), t, f"PROPOSE with a {window} ms window", expect=verdict)], RX_ALL)
+
+    # -- TX-001: the beacon minimum interval, 50 ms ---------------------------------------
+    from .families import _own_state
+
+    def beacon(t_: int, note: str, expect: str, role: str = "test") -> Step:
+        return trigger("beacon", t_, note, ("count", "encoding", "signature", "identity", "sequence"), role, expect=expect, state=_own_state(env, t_))
+
+    yield case("TX-001", (), "a beacon 50 ms after the last is emitted; 49.999 ms after is refused", [beacon(t, "beacon", "frames 1", "preamble"), Step("trigger", {"time": t + 50 * MS - US, "action": "beacon", "state": _own_state(env, t + 50 * MS - US)}, "test", "49.999 ms later", expect="refused BAD_REQUEST"), beacon(t + 50 * MS, "50 ms after the first", "frames 1")], ("tx.beacon",))
+
+    # -- RPL-003: the replay window must cover both maximum ages ----------------------------
+    from ..iut import config_parameters
+
+    bad = env.configure({**config_parameters(), "replay_window_ms": 1999})
+    yield case("RPL-003", (), "a configuration whose replay window (1999 ms) is shorter than the coordination maximum age (2000 ms) is refused", [Step("configure", bad, "test", "configure replay_window_ms 1999", expect="refused BAD_REQUEST")], ())
+
+    # -- SEQ-004: the sequence memory, 10 s of silence ---------------------------------------
+    # (when after 10 s the entry goes is the implementation's: the spec says
+    # "after", so only the side before the bound is pinned)
+    for silent, verdict in ((10 * S - 100 * MS, "ACCEPT OUT_OF_ORDER_BEACON"),):
+        yield case(
+            "SEQ-004",
+            (),
+            f"a sender silent {_ms(silent)} (sequence memory 10000 ms) is still remembered: a lower sequence number is {verdict.split()[-1]}",
+            [
+                rx(env.beacon(OPERATOR, t, 500), t, "beacon seq 500", expect="ACCEPT OK"),
+                rx(env.beacon(PEER, t + silent, 1), t + silent, "another station's beacon moves the clock", expect="ACCEPT OK"),
+                rx(env.beacon(OPERATOR, t + silent, 3), t + silent, "beacon seq 3 of 1002", expect=verdict),
+            ],
+            B,
+        )
+
+    # -- interactions: two classes from one sender, two transactions ------------------------
+    yield case(
+        "SEQ-004",
+        ("SEQ-002", "SEQ-003"),
+        "beacon and coordination sequence numbers are separate counters: a PROPOSE seq 1 after beacon seq 9 is in order",
+        [rx(env.beacon(OPERATOR, t, 9), t, "beacon seq 9", expect="ACCEPT OK"), rx(P(t + 10 * MS, 1), t + 10 * MS, "PROPOSE seq 1", expect="ACCEPT OK"), rx(env.beacon(OPERATOR, t + 20 * MS, 10), t + 20 * MS, "beacon seq 10", expect="ACCEPT OK")],
+        RX_ALL,
+    )
+    yield case(
+        "RLV-002",
+        ("RPL-001",),
+        "a beacon and a PROPOSE of one sender with the same generation time and sequence number are not replays of each other",
+        [rx(env.beacon(OPERATOR, t, 1), t, "beacon seq 1 at T0", expect="ACCEPT OK"), rx(P(t, 1), t, "PROPOSE seq 1 at T0", expect="ACCEPT OK")],
+        RX_ALL,
+    )
+    yield case(
+        "LIF-006",
+        ("LIF-009",),
+        "two transactions expire each at its own end: a 1 s window and a 3 s window",
+        [
+            rx(P(t, 1, txid=7, validity_ms=3000), t, "PROPOSE txid 7, 3 s window", expect="ACCEPT OK"),
+            rx(by("commit", PEER, t + 100 * MS, 1, txid=7, validity_ms=3000), t + 100 * MS, "COMMIT txid 7", expect="ACCEPT OK"),
+            rx(P(t + 200 * MS, 2, txid=8, validity_ms=1000), t + 200 * MS, "PROPOSE txid 8, 1 s window", expect="ACCEPT OK"),
+            tick(t + 1001 * MS, "1001 ms: txid 8 ends", expect="expired: transaction 1002/8"),
+            query("transactions", t + 1001 * MS, expect="transactions: 1002/7 committed; 1002/8 expired"),
+            tick(t + 3001 * MS, "3001 ms: txid 7 ends", expect="expired: transaction 1002/7"),
+        ],
+        TR,
+    )

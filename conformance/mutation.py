@@ -1,0 +1,769 @@
+"""Mutation analysis of the reference implementation: how many realistic
+bugs the conformance suite catches (``v2v conformance mutate``).
+
+The mutants are made by cosmic-ray's operators (its parso-based AST layer,
+:func:`cosmic_ray.mutating.mutate_code`): a comparison at or across its
+boundary (``<`` and ``<=``), a number off by one, ``+`` and ``-``, ``and`` and
+``or``, a condition negated, ``True`` and ``False``, a loop run zero times, a
+``break`` that continues.  cosmic-ray only rewrites source text here; running
+the suite is ours, in this process:
+
+1. The catalog is built, and so every expected answer is fixed, before any
+   code is mutated (:func:`conformance.cases.catalog`).
+2. A baseline run of every case through an in-process IUT records which
+   lines of the mutated files each case executes (``sys.settrace``), so a
+   mutant runs only the cases that reach its line (all of them for a line
+   that runs at import time), quickest first, and stops at the first case
+   it fails.
+3. A mutant is a *shadow* copy of the modules: the mutated module, and every
+   module in scope that imports it (directly or not), executed afresh from
+   source into new module objects.  The IUT (:class:`MutantIut`) runs each
+   request with those shadows in ``sys.modules`` and the real modules back
+   in place the moment it answers, so the runner, the transmit-side checks
+   and their reference receiver -- the oracle -- never run mutated code.
+
+A mutant is *killed* when a case is FAIL, ERROR or INCONCLUSIVE against it
+(strict: a different reason code counts), *survived* otherwise, and
+*equivalent* when the checked-in file :data:`EQUIVALENTS_FILE` says why no
+case can tell it from the reference.  The score is killed / (mutants -
+equivalent).
+"""
+
+from __future__ import annotations
+
+import ast
+import contextlib
+import dataclasses
+import fnmatch
+import hashlib
+import io
+import random
+import re
+import signal
+import sys
+import time
+import tomllib
+import types
+from collections import defaultdict
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+from .adapter import IutTimeout, LocalIut
+from .model import Case, Verdict
+
+__all__ = [
+    "EQUIVALENTS_FILE",
+    "OPERATORS",
+    "SCOPE",
+    "Mutant",
+    "MutationReport",
+    "enumerate_mutants",
+    "load_equivalents",
+    "run_mutation",
+]
+
+#: The modules whose decision code is mutated, with the functions (qualified
+#: names, globs) left alone: what the IUT never runs on a conformance request
+#: (certificate issuing, PKI files, reprs), or what is not a decision.
+SCOPE: dict[str, tuple[str, ...]] = {
+    "v2vproto.station.station": (),
+    "v2vproto.station.config": (),
+    "v2vproto.station.degrade": (),
+    "v2vproto.station.lifecycle": (),
+    "v2vproto.station.neighbors": (),
+    "v2vproto.station.peek": ("rewrite_header",),
+    "v2vproto.station.replay": (),
+    "v2vproto.station.sequence": (),
+    "v2vproto.station.transactions": (),
+    "v2vproto.station.verdict": ("*.__str__", "*.__repr__"),
+    "v2vproto.security.envelope": (),
+    "v2vproto.security.certificates": ("issue_certificate", "group_permissions", "*.to_json", "*.summary", "*.describe"),
+    "v2vproto.security.trust": ("TrustStore.from_directory", "TrustStore.from_pki", "*load*"),
+    "v2vproto.security.ssp": ("make_ssp",),
+    "conformance.iut": ("serve_stdio", "serve_tcp", "_serve", "ReferenceIut.op_hello"),
+}
+
+#: Modules that may be shadowed (they import a mutated module, directly or
+#: not); the closure of a mutated module is taken within these.
+SHADOWABLE_PACKAGES = ("v2vproto.station", "v2vproto.security", "conformance.iut")
+
+#: cosmic-ray operators used by default: the bugs a vendor ships (a boundary,
+#: an off-by-one, a sign, a negation, a wrong connective, a skipped loop).
+OPERATORS: tuple[str, ...] = (
+    "core/ReplaceComparisonOperator_Lt_LtE",
+    "core/ReplaceComparisonOperator_LtE_Lt",
+    "core/ReplaceComparisonOperator_Gt_GtE",
+    "core/ReplaceComparisonOperator_GtE_Gt",
+    "core/ReplaceComparisonOperator_Eq_NotEq",
+    "core/ReplaceComparisonOperator_NotEq_Eq",
+    "core/ReplaceComparisonOperator_Is_IsNot",
+    "core/ReplaceComparisonOperator_IsNot_Is",
+    "core/ReplaceBinaryOperator_Add_Sub",
+    "core/ReplaceBinaryOperator_Sub_Add",
+    "core/ReplaceBinaryOperator_Mul_FloorDiv",
+    "core/ReplaceBinaryOperator_FloorDiv_Mul",
+    "core/ReplaceBinaryOperator_Mod_FloorDiv",
+    "core/NumberReplacer",
+    "core/AddNot",
+    "core/ReplaceTrueWithFalse",
+    "core/ReplaceFalseWithTrue",
+    "core/ReplaceAndWithOr",
+    "core/ReplaceOrWithAnd",
+    "core/ReplaceBreakWithContinue",
+    "core/ZeroIterationForLoop",
+)
+
+EQUIVALENTS_FILE = Path(__file__).with_name("mutation_equivalents.toml")
+
+_RULE_RE = re.compile(r"\[([A-Z]{3}-\d{3})\]")
+#: seconds a mutant's whole run may take before it counts as a hang (killed)
+MUTANT_TIMEOUT = 20.0
+
+
+class MutationToolMissing(RuntimeError):
+    """cosmic-ray is not installed (``pip install 'v2vproto[mutation]'``)."""
+
+
+def _cosmic_ray() -> Any:
+    try:
+        import cosmic_ray.mutating
+        import cosmic_ray.plugins
+    except ImportError:
+        raise MutationToolMissing("mutation analysis needs cosmic-ray: pip install 'v2vproto[mutation]'") from None
+    return cosmic_ray
+
+
+# -- mutants -------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Mutant:
+    module: str
+    path: str  # repository-relative, for reports
+    operator: str
+    occurrence: int
+    #: which of this operator's positions on the line (0 for the first)
+    nth: int
+    line: int
+    end_line: int
+    column: int
+    function: str  # enclosing qualified name, "<module>" at module level
+    original: str  # the source line, stripped
+    rules: tuple[str, ...]
+    #: whether the mutated code runs at import time (a module-level statement,
+    #: a class body, a default, a decorator): every case then reaches it
+    import_time: bool
+
+    @property
+    def key(self) -> tuple[str, str, str, str, int]:
+        """What identifies a mutant across unrelated edits of its file."""
+        return (self.path, self.function, self.operator, self.original, self.nth)
+
+    @property
+    def ident(self) -> str:
+        digest = hashlib.sha1("\x1f".join(map(str, self.key)).encode()).hexdigest()[:8]
+        return f"{self.path}:{self.line}:{self.operator.split('/')[-1]}:{digest}"
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "id": self.ident,
+            "file": self.path,
+            "line": self.line,
+            "function": self.function,
+            "operator": self.operator,
+            "column": self.column,
+            "nth": self.nth,
+            "original": self.original,
+            "rules": list(self.rules),
+        }
+
+
+def _module_path(module: str) -> Path:
+    mod = sys.modules.get(module)
+    if mod is None:
+        __import__(module)
+        mod = sys.modules[module]
+    return Path(mod.__file__)  # type: ignore[arg-type]
+
+
+def _display_path(path: Path) -> str:
+    parts = path.parts
+    for anchor in ("v2vproto", "conformance"):
+        if anchor in parts:
+            i = len(parts) - 1 - parts[::-1].index(anchor)
+            return "/".join(parts[i:])
+    return path.name
+
+
+@dataclass
+class _FunctionMap:
+    """Line -> enclosing function, and which lines run only at import time."""
+
+    spans: list[tuple[int, int, str, int]]  # (body start, end, qualname, def line)
+    source_lines: list[str]
+
+    @classmethod
+    def build(cls, source: str) -> _FunctionMap:
+        tree = ast.parse(source)
+        spans: list[tuple[int, int, str, int]] = []
+
+        def walk(node: ast.AST, prefix: str) -> None:
+            for child in ast.iter_child_nodes(node):
+                if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                    name = f"{prefix}{child.name}"
+                    body_start = child.body[0].lineno
+                    spans.append((body_start, child.end_lineno or body_start, name, child.lineno))
+                    walk(child, name + ".")
+                elif isinstance(child, ast.ClassDef):
+                    walk(child, f"{prefix}{child.name}.")
+                else:
+                    walk(child, prefix)
+
+        walk(tree, "")
+        return cls(spans, source.splitlines())
+
+    def function_at(self, line: int) -> tuple[str, bool]:
+        """(innermost function whose body holds ``line``, whether the line runs
+        at import time)."""
+        best: tuple[int, int, str, int] | None = None
+        for span in self.spans:
+            if span[0] <= line <= span[1] and (best is None or span[0] >= best[0]):
+                best = span
+        if best is None:
+            return "<module>", True
+        return best[2], False
+
+    def function_text(self, name: str) -> str:
+        for start, end, qual, def_line in self.spans:
+            if qual == name:
+                return "\n".join(self.source_lines[def_line - 1 : end])
+        return ""
+
+
+def _docstring_lines(source: str) -> set[int]:
+    lines: set[int] = set()
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and node.body:
+            first = node.body[0]
+            if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant) and isinstance(first.value.value, str):
+                lines.update(range(first.lineno, (first.end_lineno or first.lineno) + 1))
+    return lines
+
+
+def _string_spans(source: str) -> list[tuple[tuple[int, int], tuple[int, int]]]:
+    """(start, end) positions of every f-string and string constant: text in a
+    message (a verdict's detail) is not a decision."""
+    spans = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.JoinedStr) or (isinstance(node, ast.Constant) and isinstance(node.value, str)):
+            spans.append(((node.lineno, node.col_offset), (node.end_lineno or node.lineno, node.end_col_offset or 0)))
+    return spans
+
+
+def _in_spans(pos: tuple[int, int], spans: list[tuple[tuple[int, int], tuple[int, int]]]) -> bool:
+    return any(a <= pos < b for a, b in spans)
+
+
+def _annotation_and_all_lines(source: str) -> set[int]:
+    """Lines of ``__all__`` and of annotations (no behaviour to mutate)."""
+    lines: set[int] = set()
+    for node in ast.walk(ast.parse(source)):
+        targets: list[ast.AST] = []
+        if isinstance(node, ast.Assign):
+            targets = node.targets
+        elif isinstance(node, ast.AnnAssign) and node.value is None:
+            lines.update(range(node.lineno, (node.end_lineno or node.lineno) + 1))
+        if any(isinstance(t, ast.Name) and t.id == "__all__" for t in targets):
+            lines.update(range(node.lineno, (node.end_lineno or node.lineno) + 1))
+    return lines
+
+
+def _positions(source: str, operators: dict[str, Any]) -> dict[str, list[tuple[tuple[int, int], tuple[int, int]]]]:
+    """Every position each operator can mutate in ``source``, in the order of
+    cosmic-ray's occurrences (a pre-order walk of the parso tree, as
+    :class:`cosmic_ray.mutating.MutationVisitor` counts them)."""
+    _cosmic_ray()
+    from cosmic_ray.ast import ast_nodes, get_ast
+
+    out: dict[str, list[tuple[tuple[int, int], tuple[int, int]]]] = {name: [] for name in operators}
+    for node in ast_nodes(get_ast(source)):
+        for name, op in operators.items():
+            out[name].extend(op.mutation_positions(node))
+    return out
+
+
+def _mutated_source(source: str, operator_name: str, occurrence: int) -> str | None:
+    cr = _cosmic_ray()
+    op = cr.plugins.get_operator(operator_name)()
+    return cr.mutating.mutate_code(source, op, occurrence)  # type: ignore[no-any-return]
+
+
+@cache
+def _source(module: str) -> str:
+    return _module_path(module).read_text(encoding="utf-8")
+
+
+def enumerate_mutants(modules: Sequence[str] | None = None, operators: Sequence[str] = OPERATORS) -> list[Mutant]:
+    """Every mutant of ``modules`` (default: :data:`SCOPE`) by ``operators``,
+    in a stable order (by file, then operator, then occurrence)."""
+    cr = _cosmic_ray()
+    ops = {name: cr.plugins.get_operator(name)() for name in operators}
+    out: list[Mutant] = []
+    for module in modules or SCOPE:
+        excluded = SCOPE.get(module, ())
+        source = _source(module)
+        path = _display_path(_module_path(module))
+        fmap = _FunctionMap.build(source)
+        skip = _docstring_lines(source) | _annotation_and_all_lines(source)
+        lines = source.splitlines()
+        strings = _string_spans(source)
+        for name, positions in _positions(source, ops).items():
+            on_line: dict[int, int] = defaultdict(int)
+            for occ, (start, end) in enumerate(positions):
+                line = start[0]
+                nth = on_line[line]
+                on_line[line] += 1
+                text = lines[line - 1]
+                if line in skip or "pragma: no mutate" in text or text.lstrip().startswith("#"):
+                    continue
+                # parso columns count characters, ast's UTF-8 octets: equal on ASCII lines
+                if _in_spans((start[0], start[1]), strings):
+                    continue
+                function, import_time = fmap.function_at(line)
+                if any(fnmatch.fnmatchcase(function, pat) for pat in excluded):
+                    continue
+                rules = tuple(dict.fromkeys(_RULE_RE.findall(text))) or tuple(dict.fromkeys(_RULE_RE.findall(fmap.function_text(function))))
+                out.append(Mutant(module, path, name, occ, nth, line, end[0], start[1], function, text.strip(), rules, import_time))
+    return out
+
+
+def mutated_line(mutant: Mutant, source: str | None = None) -> str:
+    """The mutant's version of its line (stripped), for reports."""
+    if source is None:
+        source = _mutated_source(_source(mutant.module), mutant.operator, mutant.occurrence)
+    if source is None:
+        return ""
+    old, new = _source(mutant.module).splitlines(), source.splitlines()
+    for o, n in zip(old[mutant.line - 1 :], new[mutant.line - 1 :]):
+        if o != n:
+            return n.strip()
+    return new[mutant.line - 1].strip() if mutant.line - 1 < len(new) else ""
+
+
+# -- equivalents -----------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Equivalent:
+    file: str
+    function: str
+    operator: str
+    original: str
+    nth: int
+    mutated: str
+    reason: str
+
+    @property
+    def key(self) -> tuple[str, str, str, str, int]:
+        return (self.file, self.function, self.operator, self.original, self.nth)
+
+
+def load_equivalents(path: Path = EQUIVALENTS_FILE) -> dict[tuple[str, str, str, str, int], Equivalent]:
+    """The checked-in equivalent mutants, by key.  Every entry needs a reason."""
+    if not path.exists():
+        return {}
+    data = tomllib.loads(path.read_text(encoding="utf-8"))
+    out = {}
+    for i, entry in enumerate(data.get("equivalent", [])):
+        missing = [k for k in ("file", "function", "operator", "original", "mutated", "reason") if not str(entry.get(k, "")).strip()]
+        if missing:
+            raise ValueError(f"{path.name}: equivalent[{i}]: missing {', '.join(missing)}")
+        eq = Equivalent(entry["file"], entry["function"], entry["operator"], entry["original"], int(entry.get("nth", 0)), entry["mutated"], entry["reason"])
+        out[eq.key] = eq
+    return out
+
+
+# -- shadow modules --------------------------------------------------------------------
+
+
+def _in_shadow_scope(name: str) -> bool:
+    return any(name == p or name.startswith(p + ".") for p in SHADOWABLE_PACKAGES)
+
+
+def _resolve(module: str, is_package: bool, node: ast.ImportFrom) -> list[str]:
+    if node.level:
+        base = module if is_package else module.rpartition(".")[0]
+        for _ in range(node.level - 1):
+            base = base.rpartition(".")[0]
+        target = f"{base}.{node.module}" if node.module else base
+    else:
+        target = node.module or ""
+    names = [target]
+    names += [f"{target}.{a.name}" for a in node.names]  # ``from . import _oer``
+    return names
+
+
+@cache
+def _imports(module: str) -> tuple[frozenset[str], frozenset[str]]:
+    """(every in-scope module ``module`` imports anywhere, those imported at
+    module level)."""
+    mod = sys.modules[module]
+    is_package = hasattr(mod, "__path__")
+    tree = ast.parse(Path(mod.__file__).read_text(encoding="utf-8"))  # type: ignore[arg-type]
+    every: set[str] = set()
+    top: set[str] = set()
+    toplevel = set(map(id, tree.body))
+    for node in ast.walk(tree):
+        names: list[str] = []
+        if isinstance(node, ast.ImportFrom):
+            names = _resolve(module, is_package, node)
+        elif isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        names = [n for n in names if n in sys.modules and _in_shadow_scope(n) and n != module]
+        every.update(names)
+        if id(node) in toplevel:
+            top.update(names)
+    return frozenset(every), frozenset(top)
+
+
+def _shadow_universe() -> list[str]:
+    return sorted(n for n in list(sys.modules) if _in_shadow_scope(n) and getattr(sys.modules[n], "__file__", None))
+
+
+def shadow_closure(module: str) -> list[str]:
+    """``module`` and every shadowable module that imports it, directly or
+    not, in an order where each comes after what it imports at module level."""
+    universe = _shadow_universe()
+    closure = {module}
+    changed = True
+    while changed:
+        changed = False
+        for m in universe:
+            if m not in closure and _imports(m)[0] & closure:
+                closure.add(m)
+                changed = True
+        # a package whose submodule is shadowed is shadowed too (its attributes)
+        for m in list(closure):
+            parent = m.rpartition(".")[0]
+            if parent and parent in universe and parent not in closure:
+                closure.add(parent)
+                changed = True
+    order: list[str] = []
+    seen: set[str] = set()
+
+    def visit(m: str) -> None:
+        if m in seen:
+            return
+        seen.add(m)
+        for dep in sorted(_imports(m)[1] & closure):
+            visit(dep)
+        order.append(m)
+
+    for m in sorted(closure):
+        visit(m)
+    return order
+
+
+@cache
+def _compiled(module: str) -> types.CodeType:
+    path = _module_path(module)
+    return compile(path.read_text(encoding="utf-8"), str(path), "exec")
+
+
+class Shadow:
+    """Fresh copies of a set of modules, one of them from mutated source."""
+
+    def __init__(self, module: str, source: str | None) -> None:
+        self.names = shadow_closure(module)
+        self.modules: dict[str, types.ModuleType] = {}
+        for name in self.names:
+            real = sys.modules[name]
+            mod = types.ModuleType(name, real.__doc__)
+            mod.__file__ = real.__file__
+            mod.__package__ = real.__package__
+            mod.__spec__ = real.__spec__
+            if hasattr(real, "__path__"):
+                mod.__path__ = list(real.__path__)  # type: ignore[attr-defined]
+            self.modules[name] = mod
+        self.real = {name: sys.modules[name] for name in self.names}
+        code = {name: _compiled(name) for name in self.names}
+        if source is not None:
+            code[module] = compile(source, str(_module_path(module)), "exec")
+        with self.installed():
+            for name in self.names:
+                exec(code[name], self.modules[name].__dict__)  # noqa: S102 - our own source, mutated
+                parent, _, child = name.rpartition(".")
+                if parent in self.modules:
+                    setattr(self.modules[parent], child, self.modules[name])
+
+    @contextlib.contextmanager
+    def installed(self) -> Iterator[None]:
+        saved = {name: sys.modules.get(name) for name in self.names}
+        sys.modules.update(self.modules)
+        try:
+            yield
+        finally:
+            for name, mod in saved.items():
+                if mod is None:
+                    sys.modules.pop(name, None)
+                else:
+                    sys.modules[name] = mod
+
+
+class _Hang(BaseException):
+    """A mutant ran past its time (raised by the interval timer)."""
+
+
+class MutantIut(LocalIut):
+    """An in-process IUT that runs each request inside a :class:`Shadow`: the
+    mutated code runs here and nowhere else."""
+
+    def __init__(self, shadow: Shadow | None, request_timeout: float = 5.0, tracer: Callable[..., Any] | None = None) -> None:
+        iut_module = shadow.modules.get("conformance.iut") if shadow else None
+        if iut_module is None:
+            import conformance.iut as iut_module
+        self.shadow = shadow
+        self.tracer = tracer
+        super().__init__(iut_module.ReferenceIut, request_timeout)
+        self.description = "mutant"
+
+    def _open(self) -> None:
+        with self._installed():
+            super()._open()
+
+    @contextlib.contextmanager
+    def _installed(self) -> Iterator[None]:
+        ctx = self.shadow.installed() if self.shadow is not None else contextlib.nullcontext()
+        with ctx, contextlib.redirect_stderr(io.StringIO()):
+            if self.tracer is not None:
+                sys.settrace(self.tracer)
+            try:
+                yield
+            finally:
+                if self.tracer is not None:
+                    sys.settrace(None)
+
+    def _send(self, data: bytes) -> None:
+        try:
+            with self._installed():
+                super()._send(data)
+        except _Hang:
+            raise IutTimeout("the mutant ran past its time") from None
+        except RecursionError:
+            raise IutTimeout("the mutant recursed without end") from None
+
+
+@contextlib.contextmanager
+def _time_limit(seconds: float) -> Iterator[None]:
+    """Interrupt the main thread with :class:`_Hang` after ``seconds``."""
+    if seconds <= 0 or not hasattr(signal, "setitimer") or not _main_thread():
+        yield
+        return
+
+    def on_alarm(signum: int, frame: Any) -> None:
+        raise _Hang()
+
+    old = signal.signal(signal.SIGALRM, on_alarm)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+
+
+def _main_thread() -> bool:
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
+
+
+# -- running ---------------------------------------------------------------------------
+
+
+def _run(cases: Sequence[Case], iut: MutantIut, stop_at_first: bool) -> tuple[str | None, str, list[float]]:
+    """(the first case that fails, what it says, each case's seconds)."""
+    from . import cases as catalog_mod
+    from .runner import run_cases
+
+    killed_by: str | None = None
+    message = ""
+    durations: list[float] = []
+    for case in cases:
+        run = run_cases([case], iut, configure=catalog_mod.configure_for, tx_checker=catalog_mod.tx_checker, strict=True)
+        r = run.results[0]
+        durations.append(r.duration)
+        if r.verdict.bad:
+            killed_by, message = case.id, f"{r.verdict.value}: {r.message}"
+            if stop_at_first:
+                break
+    return killed_by, message, durations
+
+
+def baseline(cases: Sequence[Case], modules: Sequence[str]) -> tuple[dict[str, dict[str, set[int]]], dict[str, float]]:
+    """Run every case on the unmutated reference in process, recording the
+    lines of ``modules``' files each executes; the reference must pass all."""
+    files = {str(_module_path(m)): m for m in modules}
+    hits: dict[str, dict[str, set[int]]] = {}
+    durations: dict[str, float] = {}
+    current: dict[str, set[int]] = {}
+
+    def local(frame: Any, event: str, arg: Any) -> Any:
+        if event == "line":
+            current.setdefault(frame.f_code.co_filename, set()).add(frame.f_lineno)
+        return local
+
+    def tracer(frame: Any, event: str, arg: Any) -> Any:
+        if frame.f_code.co_filename in files:
+            return local
+        return None
+
+    for case in cases:
+        current = {}
+        iut = MutantIut(None, tracer=tracer)
+        killed, message, secs = _run([case], iut, stop_at_first=True)
+        if killed:
+            raise RuntimeError(f"the unmutated reference fails {case.id}: {message}")
+        hits[case.id] = {files[f]: lines for f, lines in current.items()}
+        durations[case.id] = secs[0]
+    return hits, durations
+
+
+@dataclass
+class MutantResult:
+    mutant: Mutant
+    status: str  # killed, survived, equivalent, error
+    killed_by: str | None = None
+    detail: str = ""
+    cases_run: int = 0
+    seconds: float = 0.0
+    mutated: str = ""
+
+    def to_json(self) -> dict[str, Any]:
+        return {**self.mutant.to_json(), "mutated": self.mutated, "status": self.status, "killedBy": self.killed_by, "detail": self.detail, "casesRun": self.cases_run, "seconds": round(self.seconds, 3)}
+
+
+@dataclass
+class MutationReport:
+    results: list[MutantResult] = field(default_factory=list)
+    total_mutants: int = 0
+    sampled: bool = False
+    seconds: float = 0.0
+    baseline_seconds: float = 0.0
+    stale_equivalents: list[dict[str, str]] = field(default_factory=list)
+
+    def counts(self, results: Sequence[MutantResult] | None = None) -> dict[str, Any]:
+        rs = self.results if results is None else results
+        c = {s: sum(1 for r in rs if r.status == s) for s in ("killed", "survived", "equivalent")}
+        live = c["killed"] + c["survived"]
+        return {"mutants": len(rs), **c, "score": round(c["killed"] / live, 4) if live else 1.0}
+
+    @property
+    def score(self) -> float:
+        return float(self.counts()["score"])
+
+    def by_file(self) -> dict[str, dict[str, Any]]:
+        groups: dict[str, list[MutantResult]] = defaultdict(list)
+        for r in self.results:
+            groups[r.mutant.path].append(r)
+        return {k: self.counts(v) for k, v in sorted(groups.items())}
+
+    def by_rule(self) -> dict[str, dict[str, Any]]:
+        groups: dict[str, list[MutantResult]] = defaultdict(list)
+        for r in self.results:
+            for rule in r.mutant.rules or ("(none cited)",):
+                groups[rule].append(r)
+        return {k: self.counts(v) for k, v in sorted(groups.items())}
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "tool": "cosmic-ray operators, in-process runner (conformance.mutation)",
+            "summary": {**self.counts(), "totalMutants": self.total_mutants, "sampled": self.sampled, "seconds": round(self.seconds, 1), "baselineSeconds": round(self.baseline_seconds, 1)},
+            "byFile": self.by_file(),
+            "byRule": self.by_rule(),
+            "survivors": [r.to_json() for r in self.results if r.status == "survived"],
+            "staleEquivalents": self.stale_equivalents,
+            "mutants": [r.to_json() for r in self.results],
+        }
+
+
+def run_mutation(
+    *,
+    modules: Sequence[str] | None = None,
+    operators: Sequence[str] = OPERATORS,
+    sample: int | None = None,
+    seed: int = 0,
+    case_patterns: Sequence[str] = (),
+    equivalents_path: Path = EQUIVALENTS_FILE,
+    mutant_timeout: float = MUTANT_TIMEOUT,
+    on_result: Callable[[MutantResult, int, int], None] | None = None,
+    only: Sequence[str] = (),
+) -> MutationReport:
+    """Mutate, run the suite against each mutant in process, and report."""
+    from .cases import catalog
+    from .runner import select_cases
+
+    t0 = time.monotonic()
+    # 1. every expected answer is fixed before any code is mutated
+    cases = select_cases(catalog(), case_patterns)
+    modules = list(modules or SCOPE)
+    for m in modules:
+        __import__(m)
+    mutants = enumerate_mutants(modules, operators)
+    if only:
+        mutants = [m for m in mutants if any(fnmatch.fnmatchcase(m.ident, p) or m.ident.startswith(p) for p in only)]
+    total = len(mutants)
+    equivalents = load_equivalents(equivalents_path)
+    all_keys = {m.key for m in mutants}
+    full_scope = set(modules) == set(SCOPE) and tuple(operators) == OPERATORS and not only
+    stale = [dataclasses.asdict(e) for k, e in equivalents.items() if full_scope and k not in all_keys]
+    if sample is not None and sample < len(mutants):
+        mutants = sorted(random.Random(seed).sample(mutants, sample), key=lambda m: (m.path, m.line, m.operator, m.occurrence))
+    # 2. which case reaches which line of the reference
+    b0 = time.monotonic()
+    hits, durations = baseline(cases, modules)
+    baseline_seconds = time.monotonic() - b0
+    by_speed = sorted(cases, key=lambda c: durations[c.id])
+    report = MutationReport(total_mutants=total, sampled=sample is not None and sample < total, baseline_seconds=baseline_seconds, stale_equivalents=stale)
+    for i, mutant in enumerate(mutants):
+        m0 = time.monotonic()
+        eq = equivalents.get(mutant.key)
+        if eq is not None:
+            result = MutantResult(mutant, "equivalent", detail=eq.reason, mutated=eq.mutated)
+        else:
+            result = _run_mutant(mutant, by_speed, hits, mutant_timeout)
+        result.seconds = time.monotonic() - m0
+        report.results.append(result)
+        if on_result is not None:
+            on_result(result, i + 1, len(mutants))
+    report.seconds = time.monotonic() - t0
+    return report
+
+
+def _run_mutant(mutant: Mutant, by_speed: Sequence[Case], hits: dict[str, dict[str, set[int]]], timeout: float) -> MutantResult:
+    original = _source(mutant.module)
+    source = _mutated_source(original, mutant.operator, mutant.occurrence)
+    if source is None:
+        return MutantResult(mutant, "survived", detail="cosmic-ray made no mutation at this occurrence")
+    new_line = mutated_line(mutant, source)
+    lines = set(range(mutant.line, mutant.end_line + 1))
+    if mutant.import_time:
+        reach = list(by_speed)
+    else:
+        reach = [c for c in by_speed if hits[c.id].get(mutant.module, set()) & lines]
+    if not reach:
+        return MutantResult(mutant, "survived", detail="no case reaches this line", mutated=new_line)
+    try:
+        with _time_limit(timeout):
+            shadow = Shadow(mutant.module, source)
+            killed_by, message, secs = _run(reach, MutantIut(shadow), stop_at_first=True)
+    except _Hang:
+        return MutantResult(mutant, "killed", killed_by="(timeout)", detail=f"the run passed {timeout:g} s", cases_run=len(reach), mutated=new_line)
+    except Exception as exc:  # the mutant does not even import: any case kills it
+        return MutantResult(mutant, "killed", killed_by="(import)", detail=f"{type(exc).__name__}: {exc}", mutated=new_line)
+    if killed_by:
+        return MutantResult(mutant, "killed", killed_by=killed_by, detail=message, cases_run=len(secs), mutated=new_line)
+    return MutantResult(mutant, "survived", detail=f"{len(reach)} case(s) reach the line, none fails", cases_run=len(reach), mutated=new_line)
