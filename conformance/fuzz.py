@@ -28,6 +28,20 @@ a JSON reproducer: the configure request, the steps sent (frames in base64,
 times), the oracle's and the IUT's answers.  The same seed gives the same
 scenarios, frames and reproducers.
 
+**Differential mode** (``differential=True``, ``v2v conformance fuzz
+--differential``, the CI profile) compares the whole answer with the
+oracle's, not only accepted-invalid frames: the verdict, the reason, the
+degraded authority, the expiries of a tick, the neighbour and transaction
+tables (queried after every scenario) and the frames of a trigger (the
+transmit-side checks of ``v2v conformance run``).  A difference is a finding
+graded by what it costs (:func:`grade_step`): **security** (accepted what
+must be rejected, belief or a transaction from it, a frame sent that must
+not be), **safety** (more authority than due, a missed expiry, wrong
+belief, a transmitted frame a peer would misread), **strictness** (rejected
+or degraded what must be accepted, an expiry too early), **reason** (the
+right verdict for another reason).  ``v2v conformance replay FILE --iut
+CMD`` sends a reproducer to an IUT again and grades it the same way.
+
 Scenario kinds (:data:`KINDS`): byte mutations of valid frames (bit flips,
 truncation, extension, length-ish octets, insertions, deletions, splices of
 two frames, each inside one region: payload, header, signer, signature),
@@ -77,23 +91,27 @@ from .protocol import b64encode
 
 __all__ = ["FINDING_KINDS", "KINDS", "Finding", "FuzzReport", "Scenario", "fuzz_iut", "scenarios"]
 
-FINDING_KINDS = ("accepted-invalid", "missed-expiry", "crash", "hang", "protocol")
+FINDING_KINDS = ("accepted-invalid", "missed-expiry", "crash", "hang", "protocol", "security", "safety", "strictness", "reason")
+#: The grades of differential mode, most costly first.
+GRADES = ("security", "safety", "strictness", "reason")
 #: Reproducers kept per (finding kind, scenario kind, oracle reason); the rest are counted.
 KEEP_PER_SIGNATURE = 3
 
 
 @dataclass
 class Step:
-    op: str  # "rx" | "tick"
+    op: str  # "rx" | "tick" | "query" | "trigger"
     time: int
     frame: bytes | None = None
     note: str = ""
+    #: the other fields of a query or trigger request
+    fields: dict[str, Any] = field(default_factory=dict)
 
     def request(self) -> dict[str, Any]:
         if self.op == "rx":
             assert self.frame is not None
             return {"op": "rx", "time": self.time, "frame": b64encode(self.frame)}
-        return {"op": "tick", "time": self.time}
+        return {"op": self.op, "time": self.time, **self.fields}
 
 
 @dataclass
@@ -144,6 +162,7 @@ class FuzzReport:
     unsupported: int = 0
     restarts: int = 0
     by_kind: Counter = field(default_factory=Counter)  # scenario kinds run
+    differential: bool = False
 
     @property
     def ok(self) -> bool:
@@ -166,6 +185,7 @@ class FuzzReport:
             "unsupported": self.unsupported,
             "restarts": self.restarts,
             "scenarioKinds": dict(sorted(self.by_kind.items())),
+            "mode": "differential" if self.differential else "classic",
             "ok": self.ok,
         }
 
@@ -367,6 +387,48 @@ def _k_sequence_wrap(env: Environment, rng: random.Random, t: int) -> tuple[list
     return [Step("rx", t, p1, f"PROPOSE seq {first}"), Step("rx", t + 100 * MS, p2, f"PROPOSE seq {second}: before {first} in serial order")], RX_C
 
 
+def _k_degrade(env: Environment, rng: random.Random, t: int) -> tuple[list[Step], tuple[str, ...]]:
+    """Authentic beacons that are degraded (or are not, just inside a bound)."""
+    field_, value = rng.choice(
+        (
+            ("navIntegrity__horizontalProtectionLevel", rng.choice((500, 501, 900))),
+            ("navIntegrity__verticalProtectionLevel", rng.choice((750, 751))),
+            ("navIntegrity__gnssStatus", rng.choice(("noFix", "fix2d", "differential"))),
+            ("navIntegrity__jammingDetected", True),
+            ("navIntegrity__spoofingSuspected", True),
+            ("kinematics__horizontalAccuracy", rng.choice((300, 301, 10_001))),
+            ("kinematics__verticalAccuracy", rng.choice((450, 451))),
+            ("kinematics__speedAccuracy", rng.choice((500, 501, 1001))),
+            ("awareness__ownTrackQuality", rng.choice((49, 50))),
+            ("intent__confidence", rng.choice((49, 50))),
+        )
+    )
+    late = rng.choice((0, 0, 250, 251, 400))
+    sender = rng.choice(_SENDERS)
+    frame = env.beacon(sender, t, rng.randrange(65536), signer=_signer(rng, sender), **{field_: value})
+    return [Step("rx", t + late * MS, frame, f"{field_.replace('__', '.')} = {value}, received {late} ms after generation")], ("rx.beacon", "degrade")
+
+
+def _k_transmit(env: Environment, rng: random.Random, t: int) -> tuple[list[Step], tuple[str, ...]]:
+    """Triggers: beacons at and around the minimum interval, a proposal and
+    its steps, a step of a transaction that does not exist."""
+    from .cases.families import _own_state
+
+    gap = rng.choice((30, 49, 50, 100, 1000))
+    steps = [
+        Step("trigger", t, note="beacon", fields={"action": "beacon", "state": _own_state(env, t)}),
+        Step("trigger", t + gap * MS, note=f"beacon {gap} ms later", fields={"action": "beacon", "state": _own_state(env, t + gap * MS)}),
+    ]
+    from v2vproto import codec
+
+    params = codec.to_json("FunctionParameters", ("yieldPass", {"yielder": PEER, "passer": IUT_ID, "crossingPoint": {"latitude": 473_977_000, "longitude": 85_456_000, "altitude": 52_000}}))
+    duration = rng.choice((1000, 5000, 30_000, 30_001))
+    steps.append(Step("trigger", t + (gap + 100) * MS, note=f"propose {duration} ms", fields={"action": "propose", "function": "yieldPass", "participants": [IUT_ID, PEER], "parameters": params, "durationMs": duration}))
+    action = rng.choice(("abort", "clear", "commit"))
+    steps.append(Step("trigger", t + (gap + 200) * MS, note=f"{action} of transaction (1001, {rng.choice((0, 9))})", fields={"action": action, "initiator": IUT_ID, "transactionId": rng.choice((0, 9))}))
+    return steps, ("tx.beacon", "tx.coordination", "rx.coordination")
+
+
 #: name -> (weight, builder)
 KINDS: dict[str, tuple[int, Builder]] = {
     "mutant": (12, _k_mutant),
@@ -381,20 +443,30 @@ KINDS: dict[str, tuple[int, Builder]] = {
     "expired-commitment": (2, _k_expired_commitment),
     "sequence-wrap": (2, _k_sequence_wrap),
 }
+#: Kinds only differential mode runs (their findings are not accepted
+#: frames: the classic mode has nothing to judge them by).
+DIFFERENTIAL_KINDS: dict[str, tuple[int, Builder]] = {
+    "degrade": (3, _k_degrade),
+    "transmit": (2, _k_transmit),
+}
 
 
-def scenarios(seed: int, count: int | None = None) -> Any:
+def scenarios(seed: int, count: int | None = None, differential: bool = False) -> Any:
     """The scenarios of ``seed`` (an endless generator when ``count`` is None)."""
     env = environment()
     rng = random.Random(seed)
-    names = list(KINDS)
-    weights = [KINDS[n][0] for n in names]
+    kinds = {**KINDS, **DIFFERENTIAL_KINDS} if differential else KINDS
+    names = list(kinds)
+    weights = [kinds[n][0] for n in names]
     i = 0
     while count is None or i < count:
         kind = rng.choices(names, weights)[0]
         # every scenario starts at the suite's time origin, a little later each time
         t = T0 + rng.randrange(0, 1000) * MS
-        steps, requires = KINDS[kind][1](env, rng, t)
+        steps, requires = kinds[kind][1](env, rng, t)
+        if differential:  # the tables afterwards [IUT-016]
+            end = max(st.time for st in steps)
+            steps = steps + [Step("query", end, note="the neighbour table", fields={"what": "neighbors"}), Step("query", end, note="the transaction table", fields={"what": "transactions"})]
         yield Scenario(i, kind, steps, requires)
         i += 1
 
@@ -426,16 +498,19 @@ def fuzz_iut(
     time_budget: float | None = None,
     out_dir: Path | None = None,
     on_scenario: Callable[[Scenario, Finding | None], None] | None = None,
+    differential: bool = False,
 ) -> FuzzReport:
     """Run ``count`` scenarios of ``seed`` (or until ``time_budget`` seconds
-    have passed) against ``iut``; write reproducers to ``out_dir``."""
+    have passed) against ``iut``; write reproducers to ``out_dir``.  With
+    ``differential``, every answer is compared whole and graded."""
     report = FuzzReport(iut.description, seed)
+    report.differential = differential
     configure = _configure()
     kept: Counter = Counter()
     start = time.monotonic()
     if iut.hello is None:
         iut.start()
-    for sc in scenarios(seed, count):
+    for sc in scenarios(seed, count, differential):
         if time_budget is not None and time.monotonic() - start > time_budget:
             report.stopped_by_budget = True
             break
@@ -444,14 +519,14 @@ def fuzz_iut(
         if not set(sc.requires) <= iut.capabilities:
             report.unsupported += 1
             continue
-        finding = _run_scenario(iut, sc, configure, report)
+        finding = _run_scenario(iut, sc, configure, report, differential)
         if finding is not None:
             signature = (finding.kind, sc.kind, (finding.oracle or {}).get("reason"))
             kept[signature] += 1
             if out_dir is not None and kept[signature] <= KEEP_PER_SIGNATURE:
                 finding.reproducer = str(_save(out_dir, report, sc, finding, configure))
             report.findings.append(finding)
-            if finding.kind != "accepted-invalid":
+            if finding.kind in ("crash", "hang", "protocol"):
                 try:
                     iut.restart()
                     report.restarts += 1
@@ -464,10 +539,110 @@ def fuzz_iut(
     return report
 
 
-def _run_scenario(iut: Iut, sc: Scenario, configure: dict[str, Any], report: FuzzReport) -> Finding | None:
+_AUTHORITY = ("none", "advisory", "limited", "full")
+
+
+def _rank(authority: Any) -> int:
+    return _AUTHORITY.index(authority) if authority in _AUTHORITY else -1
+
+
+def grade_step(request: dict[str, Any], expected: dict[str, Any], answer: dict[str, Any], tx_state: dict[str, Any] | None = None) -> tuple[str, str] | None:
+    """(grade, what differs) between the oracle's and the IUT's answers to one
+    request, or None when they agree (differential mode).  Both answers are
+    ``ok`` ones or refusals; ``id`` is ignored."""
+    op = request["op"]
+    e_ok, a_ok = expected.get("ok", True), answer.get("ok", True)
+    if op == "trigger":
+        if e_ok and not a_ok:
+            return "strictness", f"trigger {request.get('action')}: refused ({answer['error'].get('code')}), the oracle emits {len(expected.get('frames', []))} frame(s)"
+        if a_ok and not e_ok:
+            return "security", f"trigger {request.get('action')}: emitted {len(answer.get('frames', []))} frame(s), the oracle refuses ({expected['error'].get('code')}: {expected['error'].get('message', '')})"
+        if not e_ok:
+            return None
+        from .cases.txchecks import check_trigger
+        from .model import Step as CaseStep
+
+        fields = {k: v for k, v in request.items() if k not in ("op", "id")}
+        checks = ("count", "encoding", "signature", "identity", "sequence", "certificate", "validity", "accepted")
+        step = CaseStep("trigger", fields, tx_checks=checks)
+        problems = check_trigger(step, answer, tx_state if tx_state is not None else {})
+        if problems:
+            rule, text = problems[0]
+            return "safety", f"trigger {request.get('action')}: {text} [{rule}]"
+        return None
+    if not (e_ok and a_ok):
+        if e_ok != a_ok:
+            return "strictness" if e_ok else "security", f"{op}: the oracle {'answers' if e_ok else 'refuses'}, the IUT {'answers' if a_ok else 'refuses'}"
+        return None
+    if op == "rx":
+        ov, iv = expected["verdict"], answer["verdict"]
+        oa, ia = expected.get("authority"), answer.get("authority")
+        said = f"the oracle {ov} {expected['reason']} [{expected.get('rule')}]" + (f" ({oa})" if ov == "DEGRADE" else "") + f", the IUT {iv} {answer.get('reason')}" + (f" ({ia})" if iv == "DEGRADE" else "")
+        if ov == "REJECT" and iv != "REJECT":
+            return "security", said
+        if ov != "REJECT" and iv == "REJECT":
+            return "strictness", said
+        if ov == "DEGRADE" and iv == "ACCEPT" and answer.get("reason") == "OK":
+            return "safety", said + ": full authority where degraded was due"
+        if ov == "ACCEPT" and expected["reason"] == "OK" and iv == "DEGRADE":
+            return "strictness", said
+        if ov == iv == "DEGRADE" and oa != ia:
+            return ("safety" if _rank(ia) > _rank(oa) else "strictness"), said
+        if ov != iv or expected["reason"] != answer.get("reason"):
+            return "reason", said
+        return None
+    if op == "tick":
+        def keys(a: dict[str, Any]) -> set[tuple[Any, ...]]:
+            out = set()
+            for e in a.get("expired", []):
+                if isinstance(e, dict):
+                    out.add(("neighbor", e.get("stationId")) if e.get("kind") == "neighbor" else ("transaction", e.get("initiator"), e.get("transactionId")))
+            return out
+
+        missed, extra = keys(expected) - keys(answer), keys(answer) - keys(expected)
+        if missed:
+            return "safety", f"tick: the oracle expires {sorted(missed)}, the IUT does not"
+        if extra:
+            return "strictness", f"tick: the IUT expires {sorted(extra)}, the oracle does not"
+        return None
+    if op == "query":
+        what = request.get("what")
+        if what == "neighbors":
+            o = {n["stationId"]: n for n in expected.get("neighbors", [])}
+            i = {n.get("stationId"): n for n in answer.get("neighbors", []) if isinstance(n, dict)}
+            if set(i) - set(o):
+                return "security", f"neighbors: the IUT believes {sorted(set(i) - set(o))}, the oracle has no such neighbour"
+            if set(o) - set(i):
+                return "strictness", f"neighbors: the IUT forgot {sorted(set(o) - set(i))}"
+            for sid in sorted(o):
+                if i[sid].get("sequence") != o[sid]["sequence"]:
+                    return "safety", f"neighbors: {sid} at sequence {i[sid].get('sequence')}, the oracle {o[sid]['sequence']}: belief from another frame"
+                if i[sid].get("authority") != o[sid]["authority"]:
+                    higher = _rank(i[sid].get("authority")) > _rank(o[sid]["authority"])
+                    return ("safety" if higher else "strictness"), f"neighbors: {sid} with authority {i[sid].get('authority')}, the oracle {o[sid]['authority']}"
+            return None
+        o = {(t["initiator"], t["transactionId"]): t["state"] for t in expected.get("transactions", [])}
+        i = {(t.get("initiator"), t.get("transactionId")): t.get("state") for t in answer.get("transactions", []) if isinstance(t, dict)}
+        if set(i) - set(o):
+            return "security", f"transactions: the IUT holds {sorted(set(i) - set(o))}, the oracle has no such transaction"
+        if set(o) - set(i):
+            return "strictness", f"transactions: the IUT lost {sorted(set(o) - set(i))}"
+        for key in sorted(o):
+            if i[key] != o[key]:
+                grade = "safety" if i[key] in ("committed", "proposed") else "strictness"
+                return grade, f"transactions: {key} is {i[key]}, the oracle's is {o[key]}"
+        return None
+    return None
+
+
+_QUERY_NEEDS = {"neighbors": "query.neighbors", "transactions": "query.transactions"}
+
+
+def _run_scenario(iut: Iut, sc: Scenario, configure: dict[str, Any], report: FuzzReport, differential: bool = False) -> Finding | None:
     oracle = _Oracle()
     sc_answers = sc.answers
     sc_answers.clear()
+    tx_state: dict[str, Any] = {}
 
     def send(i: int, request: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any] | Finding]:
         expected = oracle.ask(request)
@@ -494,8 +669,11 @@ def _run_scenario(iut: Iut, sc: Scenario, configure: dict[str, Any], report: Fuz
             return answer
         if not answer["ok"]:
             return Finding("protocol", sc.index, sc.kind, -2 + i, f"{request['op']} refused: {answer['error']}", expected, answer)
-    for i, step in enumerate(sc.steps):
-        expected, answer = send(i, step.request())
+    steps = [st for st in sc.steps if st.op != "query" or _QUERY_NEEDS[st.fields["what"]] in iut.capabilities]
+    sc.steps[:] = steps
+    for i, step in enumerate(steps):
+        request = step.request()
+        expected, answer = send(i, request)
         if isinstance(answer, Finding):
             return answer
         if not answer["ok"]:
@@ -503,8 +681,16 @@ def _run_scenario(iut: Iut, sc: Scenario, configure: dict[str, Any], report: Fuz
             if code == "UNSUPPORTED":
                 report.unsupported += 1
                 return None
-            kind = "crash" if code == "INTERNAL" else "protocol"
-            return Finding(kind, sc.index, sc.kind, i, f"{step.op} answered {code}: {answer['error'].get('message', '')}", expected, answer)
+            if code == "INTERNAL":
+                return Finding("crash", sc.index, sc.kind, i, f"{step.op} answered {code}: {answer['error'].get('message', '')}", expected, answer)
+            if not (differential and step.op == "trigger" and code == "BAD_REQUEST"):
+                return Finding("protocol", sc.index, sc.kind, i, f"{step.op} answered {code}: {answer['error'].get('message', '')}", expected, answer)
+        if differential:
+            graded = grade_step(request, expected, answer, tx_state)
+            if graded is not None:
+                grade, detail = graded
+                return Finding(grade, sc.index, sc.kind, i, f"{step.note}: {detail}", expected, answer)
+            continue
         if step.op == "tick":
             def txs(a: dict[str, Any]) -> set[tuple[Any, Any]]:
                 return {(e.get("initiator"), e.get("transactionId")) for e in a.get("expired", []) if isinstance(e, dict) and e.get("kind") == "transaction"}
@@ -540,25 +726,97 @@ def _save(out_dir: Path, report: FuzzReport, sc: Scenario, finding: Finding, con
         "iut": report.iut,
         "seed": report.seed,
         "scenario": {"index": sc.index, "kind": sc.kind, "requires": list(sc.requires)},
-        "requests": [{"op": "reset"}, {"op": "configure", **configure}] + [{k: v for k, v in s.items() if k not in ("note", "oracle", "answer")} for s in steps],
+        # numbered as the adapter protocol wants them [IUT-003]: the list,
+        # one per line, can be piped to an adapter as it is (the .ndjson beside)
+        "requests": [
+            {"id": n + 1, **r}
+            for n, r in enumerate([{"op": "reset"}, {"op": "configure", **configure}] + [{k: v for k, v in s.items() if k not in ("note", "oracle", "answer")} for s in steps])
+        ],
+        "mode": "differential" if report.differential else "classic",
         "setup": [{"oracle": e, "answer": a} for e, a in setup],
         "steps": steps,
     }
-    path.write_text(json.dumps(body, indent=1) + "\n", encoding="utf-8")
+    _write_atomic(path, json.dumps(body, indent=1) + "\n")
+    _write_atomic(path.with_suffix(".ndjson"), "".join(json.dumps(r) + "\n" for r in body["requests"]))
     return path
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text, encoding="utf-8")
+    tmp.replace(path)
+
+
+class ReproducerError(ValueError):
+    """A reproducer file that cannot be replayed (names the field)."""
+
+
+def load_reproducer(path: Path) -> list[dict[str, Any]]:
+    """The requests of a reproducer (a fuzz finding's JSON, or its .ndjson),
+    without their ``id``s."""
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ReproducerError(f"{path}: cannot read ({exc.strerror})") from None
+    try:
+        if str(path).endswith(".ndjson"):
+            requests = [json.loads(line) for line in text.splitlines() if line.strip()]
+        else:
+            requests = json.loads(text)["requests"]
+    except (ValueError, KeyError, TypeError) as exc:
+        raise ReproducerError(f"{path}: not a reproducer (expected a fuzz finding's JSON with 'requests', or NDJSON requests): {exc}") from None
+    if not isinstance(requests, list) or not all(isinstance(r, dict) and isinstance(r.get("op"), str) for r in requests):
+        raise ReproducerError(f"{path}: requests: expected a list of objects with an 'op'")
+    return [{k: v for k, v in r.items() if k != "id"} for r in requests]
 
 
 def replay_reproducer(path: Path, iut: Iut) -> list[dict[str, Any]]:
     """Send a reproducer's requests to ``iut`` again; returns the answers
     (without ``id``)."""
-    body = json.loads(Path(path).read_text(encoding="utf-8"))
+    requests = load_reproducer(path)
     if iut.hello is None:
         iut.start()
     answers = []
-    for request in body["requests"]:
+    for request in requests:
         answer = iut.request(request["op"], **{k: v for k, v in request.items() if k != "op"})
         answers.append({k: v for k, v in answer.items() if k != "id"})
     return answers
+
+
+def replay_differential(path: Path, iut: Iut) -> list[dict[str, Any]]:
+    """Send a reproducer's requests to ``iut`` and to a fresh oracle, and grade
+    each answer (:func:`grade_step`): one record per request with ``grade``
+    None where they agree.  A crash, hang or protocol error ends the list
+    with that grade."""
+    requests = load_reproducer(path)
+    if iut.hello is None:
+        iut.start()
+    oracle = _Oracle()
+    tx_state: dict[str, Any] = {}
+    out = []
+    for request in requests:
+        expected = oracle.ask(request)
+        record: dict[str, Any] = {"request": request, "oracle": expected, "answer": None, "grade": None, "detail": ""}
+        out.append(record)
+        try:
+            answer = iut.request(request["op"], **{k: v for k, v in request.items() if k != "op"})
+        except IutFailure as exc:
+            record["grade"] = {"timeout": "hang", "crash": "crash"}.get(exc.kind, "protocol")
+            record["detail"] = str(exc)
+            break
+        answer = {k: v for k, v in answer.items() if k != "id"}
+        record["answer"] = answer
+        if request["op"] in ("reset", "configure", "hello", "shutdown"):
+            if expected.get("ok") != answer.get("ok"):
+                record["grade"], record["detail"] = "protocol", f"{request['op']}: the oracle {'answers' if expected.get('ok') else 'refuses'}, the IUT {'answers' if answer.get('ok') else 'refuses'}"
+            continue
+        if not answer.get("ok", True) and answer["error"].get("code") == "INTERNAL":
+            record["grade"], record["detail"] = "crash", f"{request['op']} answered INTERNAL: {answer['error'].get('message', '')}"
+            continue
+        graded = grade_step(request, expected, answer, tx_state)
+        if graded is not None:
+            record["grade"], record["detail"] = graded
+    return out
 
 
 def summary_lines(report: FuzzReport) -> list[str]:

@@ -225,7 +225,12 @@ def _run_one(
             if left <= 0:
                 raise IutFailure(f"case timeout ({case_timeout:g} s) reached")
             request = step.request()
-            answer = iut.request(step.op, timeout=min(left, iut.request_timeout), **step.fields)
+            try:
+                answer = iut.request(step.op, timeout=min(left, iut.request_timeout), **step.fields)
+            except IutFailure as exc:
+                # the request in flight is evidence too: what the IUT was doing when it died [IUT-006]
+                result.exchanges.append(Exchange(step.role, step.note, request, step.expected, None, "error", f"{exc.kind}: {exc}"))
+                raise
             shown = {k: v for k, v in answer.items() if k != "id"}
             ex = Exchange(step.role, step.note, request, step.expected, shown)
             result.exchanges.append(ex)

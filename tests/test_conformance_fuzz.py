@@ -133,3 +133,89 @@ def test_cli_time_budget_stops_the_run() -> None:
     r = subprocess.run([*v2v, "conformance", "fuzz", "--iut", f"{sys.executable} -m v2vproto iut", "--count", "100000", "--time-budget", "1", "--json"], capture_output=True, text=True, cwd=ROOT, timeout=120)
     report = json.loads(r.stdout)
     assert r.returncode == 0 and report["stoppedByTimeBudget"] and report["scenarios"] < 100000
+
+
+# -- differential mode (the CI profile) and replay ---------------------------------------
+
+#: the grade each fault's first finding must include, in differential mode
+DIFFERENTIAL_EXPECTED = {
+    "no-replay-check": "security",
+    "clock-tolerance-5s": "security",
+    "stale-as-fresh": "security",
+    "commitments-never-expire": "safety",
+    "commit-from-non-participant": "security",
+    "no-signature-check": "security",
+    "ssp-ignored": "security",
+    "psid-ignored": "security",
+    "sequence-wrap-bug": "security",
+    "certificate-validity-ignored": "security",
+    # transmit-side faults: the trigger scenarios' frames fail the transmit checks
+    "beacon-sequence-stuck": "safety",
+    "always-digest": "safety",
+}
+
+
+@pytest.fixture(scope="module")
+def differential_reference_report():
+    return fuzz_iut(LocalIut(ReferenceIut), seed=0, count=COUNT, differential=True)
+
+
+@pytest.mark.rule("IUT-030", "IUT-031")
+def test_differential_reference_has_no_finding(differential_reference_report) -> None:
+    r = differential_reference_report
+    assert r.findings == [] and r.as_json()["mode"] == "differential", r.as_json()["findings"][:3]
+    assert {"degrade", "transmit"} <= set(r.by_kind)
+
+
+@pytest.mark.rule("IUT-030", "IUT-032")
+@pytest.mark.parametrize("fault", sorted(DIFFERENTIAL_EXPECTED))
+def test_differential_mode_grades_every_fault(fault: str, tmp_path: Path) -> None:
+    report = fuzz_iut(LocalIut(faulty.FAULTS[fault].factory), seed=0, count=100, differential=True, out_dir=tmp_path)
+    assert DIFFERENTIAL_EXPECTED[fault] in {f.kind for f in report.findings}, report.counts()
+    assert all(f.kind in ("security", "safety", "strictness", "reason") for f in report.findings)
+
+
+def test_grades_of_single_answers() -> None:
+    from conformance.fuzz import grade_step
+
+    rx = {"op": "rx", "time": 0, "frame": ""}
+    acc = {"ok": True, "verdict": "ACCEPT", "reason": "OK", "authority": None}
+    rej = {"ok": True, "verdict": "REJECT", "reason": "REPLAYED_SPDU", "authority": None}
+    deg = {"ok": True, "verdict": "DEGRADE", "reason": "DEGRADED_PAST_DEADLINE", "authority": "advisory"}
+    assert grade_step(rx, rej, acc)[0] == "security"
+    assert grade_step(rx, acc, rej)[0] == "strictness"
+    assert grade_step(rx, deg, acc)[0] == "safety"
+    assert grade_step(rx, deg, {**deg, "authority": "limited"})[0] == "safety"
+    assert grade_step(rx, deg, {**deg, "authority": "none"})[0] == "strictness"
+    assert grade_step(rx, rej, {**rej, "reason": "INVALID_INPUT"})[0] == "reason"
+    assert grade_step(rx, deg, deg) is None
+    tick = {"op": "tick", "time": 0}
+    gone = {"ok": True, "expired": [{"kind": "transaction", "initiator": 1002, "transactionId": 7}]}
+    assert grade_step(tick, gone, {"ok": True, "expired": []})[0] == "safety"
+    q = {"op": "query", "time": 0, "what": "neighbors"}
+    n = {"ok": True, "neighbors": [{"stationId": 1002, "sequence": 1, "authority": "advisory"}]}
+    assert grade_step(q, {"ok": True, "neighbors": []}, n)[0] == "security"
+    assert grade_step(q, n, {"ok": True, "neighbors": [{"stationId": 1002, "sequence": 1, "authority": "full"}]})[0] == "safety"
+
+
+@pytest.mark.rule("IUT-033")
+def test_cli_replay_reproduces_a_finding_and_an_adapter_reads_its_ndjson(tmp_path: Path) -> None:
+    v2v = [sys.executable, "-m", "v2vproto"]
+    faulty_iut = f"{sys.executable} -m v2vproto iut --fault no-replay-check"
+    r = subprocess.run([*v2v, "conformance", "fuzz", "--iut", faulty_iut, "--differential", "--count", "60", "--out", str(tmp_path)], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 1 and "security" in r.stdout, r.stdout + r.stderr
+    found = sorted(tmp_path.glob("*-security-*.json"))[0]
+    again = subprocess.run([*v2v, "conformance", "replay", str(found), "--iut", faulty_iut, "--json"], capture_output=True, text=True, cwd=ROOT)
+    assert again.returncode == 1, again.stderr
+    body = json.loads(again.stdout)
+    assert body["reproduces"] and body["steps"][-1]["grade"] == "security"
+    fixed = subprocess.run([*v2v, "conformance", "replay", str(found), "--iut", f"{sys.executable} -m v2vproto iut"], capture_output=True, text=True, cwd=ROOT)
+    assert fixed.returncode == 0 and "FIXED" in fixed.stdout, fixed.stdout + fixed.stderr
+    # the raw requests piped into an adapter are answered, none refused for its id
+    piped = subprocess.run([*v2v, "iut"], input=found.with_suffix(".ndjson").read_text(), capture_output=True, text=True, cwd=ROOT)
+    answers = [json.loads(line) for line in piped.stdout.splitlines()]
+    assert answers and all(a["ok"] for a in answers), answers
+    bad = tmp_path / "not-a-reproducer.json"
+    bad.write_text("{}")
+    refused = subprocess.run([*v2v, "conformance", "replay", str(bad), "--iut", faulty_iut], capture_output=True, text=True, cwd=ROOT)
+    assert refused.returncode == 2 and "not a reproducer" in refused.stderr

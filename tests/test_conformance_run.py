@@ -163,6 +163,10 @@ def test_a_crashing_hanging_or_garbling_iut_gets_error_and_is_restarted(tmp_path
     assert {"crash": "crash", "hang": "timeout", "garbage": "protocol"}[mode] in err.message
     if mode == "crash":
         assert "boom: simulated crash" in err.stderr and "exit status 3" in err.message
+    # the request in flight when the IUT died is the last exchange of the evidence
+    in_flight = err.to_json()["evidence"]["exchanges"][-1]
+    assert in_flight["request"]["op"] == "rx" and in_flight["request"]["frame"] == frame
+    assert in_flight["observed"] is None and in_flight["outcome"] == "error"
     assert not iut.pid  # the last process was shut down
 
 

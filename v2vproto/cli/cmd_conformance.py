@@ -93,7 +93,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     fp.add_argument("--time-budget", type=float, default=None, metavar="S", help="stop after S seconds even if --count is not reached")
     fp.add_argument("--request-timeout", type=float, default=5.0, metavar="S", help="per-request timeout in seconds; no answer is a hang (default 5)")
     fp.add_argument("--json", action="store_true", help="the report as JSON on standard output (the summary goes to standard error)")
+    fp.add_argument("--differential", action="store_true", help="compare every answer whole with the oracle (verdict, reason, authority, tables, transmitted frames) and grade each difference: security, safety, strictness, reason (the CI profile)")
     fp.set_defaults(func=run_fuzz)
+
+    yp = csub.add_parser("replay", help="send a fuzz reproducer to an IUT again and grade its answers", epilog=REPLAY_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    yp.add_argument("file", metavar="FILE", help="a reproducer written by v2v conformance fuzz (its .json or .ndjson)")
+    ytarget = yp.add_mutually_exclusive_group(required=True)
+    ytarget.add_argument("--iut", metavar="CMD", help="the adapter command, e.g. \"v2v iut\"")
+    ytarget.add_argument("--iut-tcp", metavar="HOST:PORT", help="connect to an adapter already listening on TCP")
+    yp.add_argument("--request-timeout", type=float, default=5.0, metavar="S", help="per-request timeout in seconds (default 5)")
+    yp.add_argument("--json", action="store_true", help="one JSON document: every request, both answers, the grade")
+    yp.set_defaults(func=run_replay)
 
     mp = csub.add_parser("mutate", help="mutation analysis of the reference: the suite's power", description=MUTATE_DESCRIPTION, epilog=MUTATE_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     mp.add_argument("--sample", type=int, default=None, metavar="N", help="run N mutants drawn with --seed (default: every mutant)")
@@ -145,7 +155,29 @@ in-process reference oracle; a finding is an rx the oracle REJECTs and the IUT
 accepts, a tick where the IUT misses an expiry the oracle reports, a crash, a
 hang or a protocol violation.  Each is saved as a JSON reproducer in --out.
 
+With --differential (the CI profile) every answer is compared whole with the
+oracle's and a difference is a finding graded security (accepted what must
+be rejected), safety (full authority where degraded was due, a missed
+expiry, a wrong transmitted frame), strictness (rejected what must be
+accepted) or reason (the right verdict, another reason); it adds degraded
+beacons and transmit triggers to the scenarios and reads both tables after
+each.  Replay a finding with: v2v conformance replay FILE --iut CMD.
+
 exit status: 0 with no findings, 1 with findings, 2 on bad usage.
+"""
+
+REPLAY_EPILOG = """\
+examples:
+  v2v conformance replay findings/0001-security-replay-s3.json --iut "v2v iut --fault no-replay-check"
+  v2v conformance replay findings/0001-security-replay-s3.json --iut "python my_adapter.py" --json
+  v2v iut < findings/0001-security-replay-s3.ndjson     the raw requests, straight into an adapter
+
+Every request of the reproducer goes to the IUT and to a fresh reference
+oracle; each answer pair is graded as v2v conformance fuzz --differential
+grades it.
+
+exit status: 0 when the IUT now answers as the oracle does, 1 when the
+finding reproduces, 2 on bad usage (an unreadable reproducer, no IUT).
 """
 
 
@@ -281,7 +313,7 @@ def run_fuzz(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise CliError(f"{'--iut' if args.iut is not None else '--iut-tcp'}: {exc}") from None
     try:
-        report = fuzz_iut(iut, seed=args.seed, count=args.count, time_budget=args.time_budget, out_dir=Path(args.out))
+        report = fuzz_iut(iut, seed=args.seed, count=args.count, time_budget=args.time_budget, out_dir=Path(args.out), differential=args.differential)
     except IutFailure as exc:
         raise CliError(f"the IUT cannot be (re)started: {exc}") from None
     finally:
@@ -364,3 +396,45 @@ def run_mutate(args: argparse.Namespace) -> int:
 
         write_output(args.json_file, (json.dumps(report.to_json(), indent=2) + "\n").encode(), force=args.force)
     return ExitCode.OK if report.score >= args.min_score and not report.stale_equivalents else ExitCode.FAILURE
+
+
+def run_replay(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from conformance.adapter import IutFailure, ProcessIut, TcpIut, parse_hostport
+    from conformance.fuzz import ReproducerError, load_reproducer, replay_differential
+
+    if args.request_timeout <= 0:
+        raise CliError("--request-timeout must be positive")
+    try:
+        load_reproducer(Path(args.file))
+    except ReproducerError as exc:
+        raise CliError(str(exc)) from None
+    try:
+        if args.iut is not None:
+            iut: Any = ProcessIut(args.iut, request_timeout=args.request_timeout)
+        else:
+            host, port = parse_hostport(args.iut_tcp)
+            iut = TcpIut(host, port, request_timeout=args.request_timeout)
+    except ValueError as exc:
+        raise CliError(f"{'--iut' if args.iut is not None else '--iut-tcp'}: {exc}") from None
+    try:
+        records = replay_differential(Path(args.file), iut)
+    except IutFailure as exc:
+        raise CliError(f"the IUT cannot be started: {exc}") from None
+    finally:
+        iut.shutdown()
+    graded = [r for r in records if r["grade"]]
+    if args.json:
+        emit_json({"file": args.file, "iut": iut.description, "reproduces": bool(graded), "steps": records})
+    else:
+        for n, r in enumerate(records, 1):
+            req = r["request"]
+            what = req["op"] + (f" {req.get('what') or req.get('action') or ''}".rstrip() if req["op"] in ("query", "trigger") else "")
+            mark = f"[bold red]{r['grade'].upper()}[/]" if r["grade"] else "[green]same[/]"
+            out.print(f"{n:3d} {escape(what):20s} {mark} {escape(r['detail'])}")
+        if graded:
+            out.print(f"[bold red]REPRODUCES[/]: {len(graded)} of {len(records)} answers differ from the oracle's ({', '.join(sorted({r['grade'] for r in graded}))})")
+        else:
+            out.print(f"[bold green]FIXED[/]: all {len(records)} answers are the oracle's")
+    return ExitCode.FAILURE if graded else ExitCode.OK
