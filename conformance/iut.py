@@ -159,6 +159,11 @@ class ReferenceIut:
     def op_rx(self, req: dict[str, Any]) -> dict[str, Any]:
         station = self._need_station()
         frame = b64decode(req["frame"], "rx.frame")
+        if req.get("layer", "spdu") == "wsmp":
+            frame_or_reject = self.unwrap(station, frame)
+            if isinstance(frame_or_reject, dict):
+                return frame_or_reject
+            frame = frame_or_reject
         verdict = self.receive(station, frame, req["time"])
         outcome = verdict.outcome.value
         return {
@@ -171,6 +176,19 @@ class ReferenceIut:
 
     def receive(self, station: Any, frame: bytes, now: int) -> Any:
         return station.receive(frame, now)
+
+    def unwrap(self, station: Any, packet: bytes) -> bytes | dict[str, Any]:
+        """The envelope of a WSMP packet [WSM-001]..[WSM-008], or the rx answer
+        that rejects the packet before the security layer sees it."""
+        from v2vproto.wsmp import FramingError, unwrap_wsm
+
+        try:
+            psid, data, _header = unwrap_wsm(packet)
+        except FramingError as exc:
+            return {"verdict": "REJECT", "reason": exc.reason.name, "rule": exc.rule, "authority": None, "events": []}
+        if psid != station.config.psid:  # other applications' traffic [WSM-008]
+            return {"verdict": "REJECT", "reason": "UNAUTHORIZED_PSID", "rule": "WSM-008", "authority": None, "events": []}
+        return data
 
     def op_tick(self, req: dict[str, Any]) -> dict[str, Any]:
         from v2vproto.station.verdict import InteractionExpired, NeighborExpired

@@ -45,7 +45,11 @@ CAPABILITIES = (
     "query.transactions",
     "tx.beacon",
     "tx.coordination",
+    "rx.wsmp",
 )
+#: What an ``rx`` frame is [IUT-013]: the 1609.2 envelope (default) or the
+#: WSMP packet carrying it (capability ``rx.wsmp``).
+RX_LAYERS = ("spdu", "wsmp")
 
 #: Error codes of a failed response [IUT-003].
 ERROR_CODES = ("UNSUPPORTED", "BAD_REQUEST", "NOT_CONFIGURED", "INTERNAL")
@@ -109,7 +113,7 @@ OPERATIONS: dict[str, Operation] = {
         Operation(
             "rx",
             "IUT-013",
-            (_f("time", "int"), _f("frame", "b64")),
+            (_f("time", "int"), _f("frame", "b64"), _f("layer", "str", False, choices=RX_LAYERS)),
             (
                 _f("verdict", "str", choices=VERDICTS),
                 _f("reason", "str"),

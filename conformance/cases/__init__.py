@@ -19,9 +19,12 @@ from typing import Any
 from ..model import Case, Step
 from .env import IUT_ID, PEER2, _pem, environment
 from .families import FAMILIES
-from .pinning import pinning_family
+from .pinning import pinning_family, rules_family
+from .wsmp import wsmp_family
 
 FAMILIES["pinning"] = pinning_family
+FAMILIES["rules"] = rules_family
+FAMILIES["wsmp"] = wsmp_family
 from .txchecks import check_trigger
 
 __all__ = ["FAMILIES", "catalog", "configure_for", "configure_for_receiver", "coverage", "oracle_answers", "tx_checker"]

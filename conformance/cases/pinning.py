@@ -17,7 +17,7 @@ from ..model import Case, Step
 from .env import IUT_ID, MS, OPERATOR, PEER, PEER2, S, T0, Environment
 from .families import RX_ALL, query, rx, tick, trigger
 
-__all__ = ["pinning_family"]
+__all__ = ["pinning_family", "rules_family"]
 
 US = 1  # one microsecond, the finest instant a Time64 has
 
@@ -324,4 +324,144 @@ def pinning_family(env: Environment) -> Iterator[Case]:
             tick(t + 3001 * MS, "3001 ms: txid 7 ends", expect="expired: transaction 1002/7"),
         ],
         TR,
+    )
+
+
+# -- rules no case checked before (issue 15, item 5) --------------------------------------
+
+
+def _with_carried(env: Environment, sid: int, t: int, seq: int, cert_coer: bytes) -> bytes:
+    """A certificate-signed beacon of ``sid`` carrying ``cert_coer`` as its
+    signer (signed with ``sid``'s key, the signature input naming that
+    certificate)."""
+    from v2vproto import codec
+    from v2vproto.security import Credential, sign_data
+    from v2vproto.security.certificates import Certificate
+
+    cred = env.credentials[sid]
+    fake = Credential(Certificate.from_bytes(cert_coer), cred.private_key)
+    return sign_data(codec.encode_pdu(env.beacon_value(sid, t, seq)), credential=fake, generation_time=t, signer="certificate")
+
+
+def rules_family(env: Environment) -> Iterator[Case]:
+    F = "pinning"
+    t = T0
+    ids = _ids()
+    BQ = ("rx.beacon", "query.neighbors")
+    ids.next.update({"ENC-001": "a", "ENC-006": "a", "GEN-001": "a", "PKI-001": "a", "PKI-002": "a", "SEC-012": "a", "SEC-013": "a", "SEC-014": "a", "TIM-003": "a"})
+    B = ("rx.beacon",)
+
+    def case(rule: str, rules: tuple[str, ...], description: str, steps: list[Step], requires: tuple[str, ...] = B) -> Case:
+        return Case(ids(rule), F, (rule, *rules), description, tuple(steps), requires)
+
+    # ENC-001: the payload is UPER; the same value in aligned PER is not a V2vPdu
+    import asn1tools
+
+    from v2vproto._resources import resource_path
+
+    aper = asn1tools.compile_files([str(resource_path("asn1", "V2V-Tactical.asn"))], "per")
+    value = env.beacon_value(OPERATOR, t, 1)
+    aligned = bytes(aper.encode("V2vPdu", {"protocolVersion": 1, "message": value}))
+    yield case("ENC-001", ("RCV-007",), "an authentic beacon whose V2vPdu is encoded in aligned PER, not UPER, is rejected", [rx(env.sign(aligned, OPERATOR, t), t, "V2vPdu in APER, signed: its header fields read wrong", expect="REJECT INCONSISTENT_PAYLOAD"), query("neighbors", t, expect="neighbors: none")], BQ := ("rx.beacon", "query.neighbors"))
+
+    # ENC-006: the JSON form (JER) of a trigger's state; a field of the wrong type is refused
+    from .families import _own_state
+
+    state = _own_state(env, t)
+    bad = {**state, "stationId": "1001"}
+    yield case(
+        "ENC-006",
+        ("IUT-017",),
+        "a trigger whose beacon state (JER) has a field of the wrong type is refused, naming it; the right one is emitted",
+        [
+            Step("trigger", {"time": t, "action": "beacon", "state": bad}, "test", "state.stationId as a string", expect="refused BAD_REQUEST"),
+            trigger("beacon", t, "the same state, stationId an integer", ("count", "encoding", "identity"), expect="frames 1", state=state),
+        ],
+        ("tx.beacon",),
+    )
+
+    # GEN-001: both channels, one PDU type, one sender
+    yield case(
+        "GEN-001",
+        ("MSG-001",),
+        "a beacon and a coordination message of one sender, both V2vPdu in signed envelopes, are each taken on their own channel",
+        [
+            rx(env.beacon(OPERATOR, t, 1), t, "beacon seq 1", expect="ACCEPT OK"),
+            rx(env.coordination("propose", OPERATOR, t + 10 * MS, 1, participants=(OPERATOR, IUT_ID)), t + 10 * MS, "PROPOSE seq 1", expect="ACCEPT OK"),
+            query("neighbors", t + 10 * MS, expect="neighbors: 1002 seq 1 limited"),
+            query("transactions", t + 10 * MS, expect="transactions: 1002/7 proposed"),
+        ],
+        RX_ALL + ("query.neighbors", "query.transactions"),
+    )
+
+    # PKI-001: an explicit certificate of version 3 only
+    ticket = env.credentials[PEER2].certificate.coer
+    yield case(
+        "PKI-001",
+        ("TRU-001",),
+        "a carried ticket of version 2, or of type implicit, is INVALID_CERTIFICATE; the same ticket, explicit and of version 3, is accepted",
+        [
+            # octet 0 of the COER is the SEQUENCE preamble, 1 the version, 2 the type
+            rx(env.beacon(PEER2, t, 1, signer="certificate").replace(ticket, ticket[:1] + b"\x02" + ticket[2:]), t, "certificate-signed beacon of 1004, its ticket's version 2", expect="REJECT INVALID_CERTIFICATE"),
+            rx(env.beacon(PEER2, t + 5 * MS, 2, signer="certificate").replace(ticket, ticket[:2] + b"\x01" + ticket[3:]), t + 5 * MS, "the same, type implicit", expect="REJECT INVALID_CERTIFICATE"),
+            rx(env.beacon(PEER2, t + 10 * MS, 3, signer="certificate"), t + 10 * MS, "the same, explicit, version 3", expect="ACCEPT OK"),
+        ],
+    )
+
+    # PKI-002: the issuer's signature is over (tbs, the issuer certificate's COER)
+    from v2vproto.security.crypto import sign_1609
+
+    cert = env.credentials[PEER2].certificate
+    r, s = sign_1609(env.main.aa.private_key, cert.tbs_octets, b"")
+    wrong_input = ticket[:-64] + r + s
+    yield case(
+        "PKI-002",
+        ("PKI-023", "TRU-002"),
+        "a ticket signed by its CA over the empty string as C (as if self-signed) instead of the CA certificate's COER is rejected",
+        [rx(_with_carried(env, PEER2, t, 1, wrong_input), t, "certificate-signed beacon of 1004, ticket signed with C = ''", expect="REJECT CRYPTO_VERIFICATION_FAILURE"), query("neighbors", t, expect="neighbors: none")],
+        BQ,
+    )
+
+    # SEC-012: rSig forms; SEC-013: HashedId8 is the last 8 octets of SHA-256
+    good = env.beacon(OPERATOR, t, 1)
+    fill = good[:-65] + b"\x81" + good[-64:-32]  # rSig "fill" (NULL): no r at all
+    yield case("SEC-012", (), "an rSig of the fill alternative (no r) is rejected", [rx(fill, t, "rSig CHOICE fill", expect="REJECT INVALID_INPUT")])
+    yield case("SEC-012", ("TX-003",), "an emitted beacon's rSig is x-only", [trigger("beacon", t, "emit a beacon", ("count", "encoding", "rsig"), expect="frames 1", state=state)], ("tx.beacon",))
+    import hashlib
+
+    cred = env.credentials[OPERATOR]
+    head = hashlib.sha256(cred.certificate.coer).digest()[:8]
+    at = good.find(cred.hashed_id8)
+    yield case(
+        "SEC-013",
+        ("TRU-001",),
+        "a digest that is the first 8 octets of SHA-256 (not the last) names no certificate: CERTIFICATE_NOT_FOUND",
+        [rx(good[:at] + head + good[at + 8 :], t, "signer digest = SHA-256(ticket)[0:8]", expect="REJECT CERTIFICATE_NOT_FOUND"), rx(good, t + 10 * MS, "the right digest", expect="ACCEPT OK")],
+    )
+    # SEC-001 (canonical COER): a length determinant in the long form for a
+    # length below 128 is not the canonical encoding (the case is SEC-002's:
+    # the envelope does not parse)
+    n = good[6]
+    ids.next["SEC-002"] = "f"
+    yield case(
+        "SEC-002",
+        ("SEC-001",),
+        "the V2vPdu's OER length in the long form (81 nn) for a length below 128 is not canonical COER: INVALID_INPUT",
+        [rx(good[:6] + bytes((0x81, n)) + good[7:], t, f"length 81 {n:02x} instead of {n:02x}", expect="REJECT INVALID_INPUT"), rx(good, t + 10 * MS, "the canonical frame", expect="ACCEPT OK")],
+    )
+    # SEC-014: a header with every optional component is sliced right
+    full = env.sign(env.beacon_value(OPERATOR, t, 1), OPERATOR, t, expiry_time=t + 500 * MS, generation_location=(473977000, 85456000, 5200))
+    yield case("SEC-014", ("SEC-005",), "a header with generationTime, expiryTime and generationLocation is verified over the octets as sent: ACCEPT", [rx(full, t + 10 * MS, "header with all three optional components", expect="ACCEPT OK")])
+    # TIM-003: TimestampMs = Time64 div 1000, never rounded
+    yield case(
+        "TIM-003",
+        ("MSG-013",),
+        "an envelope generationTime 999 µs into a millisecond goes with the payload's millisecond (div), not the next (rounding)",
+        [
+            rx(env.beacon(OPERATOR, t, 1, envelope_time=t + 999), t + 999, "envelope T0 + 999 µs, payload T0 ms", expect="ACCEPT OK"),
+            rx(env.beacon(OPERATOR, t + 1000, 2, envelope_time=t + 1999), t + 1999, "envelope T0 + 1999 µs, payload T0 + 1 ms", expect="ACCEPT OK"),
+            rx(env.beacon(OPERATOR, t + 2000, 3, envelope_time=t + 1999 + 1000), t + 3000, "envelope T0 + 2999 µs, payload T0 + 2 ms", expect="ACCEPT OK"),
+            rx(env.beacon(OPERATOR, t + 4000, 4, envelope_time=t + 3999 + 2), t + 4001, "envelope T0 + 4001 µs, payload T0 + 4 ms", expect="ACCEPT OK"),
+            rx(env.beacon(OPERATOR, t + 6000, 5, envelope_time=t + 5500), t + 5500, "envelope T0 + 5500 µs, payload T0 + 6 ms (rounded)", expect="REJECT INCONSISTENT_PAYLOAD"),
+        ],
     )

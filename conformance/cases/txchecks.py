@@ -151,6 +151,17 @@ def _validity(step: Step, frames: list[bytes], state: dict[str, Any]) -> list[Pr
     return problems
 
 
+def _rsig(step: Step, frames: list[bytes], state: dict[str, Any]) -> list[Problem]:
+    """The signature is ecdsaNistP256Signature with rSig x-only [SEC-012]: the
+    frame ends ``80 80 r s`` (the signature is the envelope's last component)."""
+    problems = []
+    for i, f in enumerate(frames):
+        if len(f) < 66 or f[-66] != 0x80 or f[-65] != 0x80:
+            form = f"{f[-65]:02x}" if len(f) >= 65 else "?"
+            problems.append(("SEC-012", f"frame {i}: rSig is not in the x-only form (CHOICE octet {form}, expected 80)"))
+    return problems
+
+
 def _accepted(step: Step, frames: list[bytes], state: dict[str, Any]) -> list[Problem]:
     """A reference receiver (another station) accepts the frames [TX-002]."""
     from ..iut import ReferenceIut
@@ -177,6 +188,7 @@ TX_CHECKS: dict[str, Callable[[Step, list[bytes], dict[str, Any]], list[Problem]
     "sequence": _sequence,
     "certificate": _certificate,
     "validity": _validity,
+    "rsig": _rsig,
     "accepted": _accepted,
 }
 
