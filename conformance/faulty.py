@@ -266,14 +266,14 @@ def _faults() -> dict[str, Fault]:
             _station_iut(NoReplayCheckStation, "no-replay-check"),
             # RPL-001-c, -d: the replayed PROPOSE / COMMIT is still rejected, by the
             # lifecycle (NON-STRICT); RPL-002-b likewise by the signature
-            ("RPL-001-a", "RPL-001-b", "RPL-001-e", "RPL-002-c", "RPL-004-a", "TRC-042-c", "TRC-042-d", "TRC-042-g", "TRC-042-h"),
+            ("RPL-001-a", "RPL-001-b", "RPL-001-e", "RPL-002-c", "RPL-004-a", "TRC-042-c", "TRC-042-d", "TRC-042-g", "TRC-042-h", "WSM-008-c"),
         ),
         Fault(
             "clock-tolerance-5s",
             "accepts frames generated up to 5 s in the future (the tolerance is 100 ms)",
             ("RLV-001",),
             _WideClockIut,
-            ("RLV-001-b", "RLV-001-c", "RLV-001-d"),
+            ("RLV-001-b", "RLV-001-c", "RLV-001-d", "RLV-001-f", "RLV-001-h"),
         ),
         Fault(
             "stale-as-fresh",
@@ -281,14 +281,16 @@ def _faults() -> dict[str, Fault]:
             ("RLV-002", "DEG-001"),
             _StaleAsFreshIut,
             # GEN-003-a, RCV-001-a: still rejected, for another reason (NON-STRICT)
-            ("RLV-002-a", "RLV-002-b", "RLV-002-c", "RLV-002-d", "RLV-002-e", "RCV-010-a", "DEG-001-a", "SEQ-004-a"),
+            ("RLV-002-a", "RLV-002-b", "RLV-002-c", "RLV-002-d", "RLV-002-e", "RCV-010-a", "DEG-001-a", "SEQ-004-a")
+            # the boundary cases of the maximum ages and the deadline (conformance/cases/pinning.py)
+            + ("DEG-001-d", "DEG-001-e", "DEG-006-d", "DEG-006-g", "RLV-002-f", "RLV-002-g", "RLV-002-h", "RLV-002-i", "RLV-005-c", "RLV-005-e"),
         ),
         Fault(
             "commitments-never-expire",
             "a commitment stays committed after its validity window ends",
             ("LIF-006", "GEN-005"),
             _station_iut(NeverExpireStation, "commitments-never-expire"),
-            ("LIF-006-a",),
+            ("LIF-006-a", "LIF-006-c", "LIF-006-d"),
         ),
         Fault(
             "commit-from-non-participant",
@@ -311,7 +313,7 @@ def _faults() -> dict[str, Fault]:
             _NoSignatureIut,
             # TRU-005-e is rejected by the lifecycle (NON-STRICT); RPL-002-a's forged
             # preamble is accepted (INCONCLUSIVE)
-            ("TRU-005-a", "TRU-005-b", "TRU-005-c", "TRU-005-d", "DEG-007-a", "PKI-023-a")
+            ("TRU-005-a", "TRU-005-b", "TRU-005-c", "TRU-005-d", "DEG-007-a", "PKI-023-a", "PKI-002-a")
             # the scenario traces' forged spoofs, tampered and refreshed replays
             + ("TRC-042-a", "TRC-042-b", "TRC-042-c", "TRC-042-d", "TRC-042-g", "TRC-042-h"),
         ),
@@ -349,7 +351,7 @@ def _faults() -> dict[str, Fault]:
             "sends every beacon with the same sequence number",
             ("TX-002", "MSG-012"),
             _station_iut(StuckBeaconSequenceStation, "beacon-sequence-stuck"),
-            ("TX-002-a", "TX-005-a", "TX-001-b"),
+            ("TX-002-a", "TX-005-a", "TX-001-b", "TX-001-c"),
         ),
         Fault(
             "always-digest",

@@ -222,3 +222,21 @@ def test_the_example_vendor_adapter_passes(tmp_path):
     run = run_cases(catalog(), ProcessIut([sys.executable, str(adapter)], cwd=str(tmp_path), env=env()), configure=configure_for, tx_checker=tx_checker)
     bad = [(r.case_id, r.verdict.value, r.message) for r in run.results if r.verdict is not Verdict.PASS]
     assert bad == []
+
+
+@pytest.mark.rule("IUT-020", "IUT-014")
+def test_a_run_whose_only_deviation_is_non_strict_passes_and_lists_both_reasons(tmp_path):
+    """NON-STRICT alone: exit 0, PASSED, and the case listed with the reason
+    received and the reason expected; with --strict the same run fails."""
+    from .conformance_helpers import iut_command_text, v2v
+
+    faulty = iut_command_text("--fault", "psid-ignored")
+    report = tmp_path / "r.json"
+    lenient = v2v("conformance", "run", "--iut", faulty, "-k", "SEC-030-c", "--no-progress", "--json", str(report))
+    assert lenient.returncode == 0, lenient.stdout + lenient.stderr
+    assert "PASSED" in lenient.stdout and "NON-STRICT" in lenient.stdout and "SEC-030-c" in lenient.stdout
+    (result,) = json.loads(report.read_text())["results"]
+    assert result["verdict"] == "NON-STRICT"
+    assert "CRYPTO_VERIFICATION_FAILURE" in result["message"] and "UNAUTHORIZED_PSID" in result["message"]
+    strict = v2v("conformance", "run", "--iut", faulty, "-k", "SEC-030-c", "--no-progress", "--strict")
+    assert strict.returncode == 1 and "FAILED" in strict.stdout
