@@ -66,11 +66,17 @@ __all__ = [
 ]
 
 #: The modules whose decision code is mutated, with the functions (qualified
-#: names, globs) left alone: what the IUT never runs on a conformance request
-#: (certificate issuing, PKI files, reprs), or what is not a decision.
+#: names, globs; ``<module>`` for module and class bodies) left alone: what
+#: the IUT never runs on a conformance request (certificate issuing, PKI
+#: files, reprs), or what is not a decision.  ``station/verdict.py`` (the
+#: event and verdict record types) and ``station/__init__.py`` hold no
+#: decision and are not mutated.
 SCOPE: dict[str, tuple[str, ...]] = {
     "v2vproto.station.station": (),
-    "v2vproto.station.config": (),
+    # the defaults are not the IUT's to use: every configure request carries
+    # every parameter [IUT-012] (the runner's, from the unmutated defaults);
+    # what the IUT computes from them (__post_init__, max_age_us) is mutated
+    "v2vproto.station.config": ("<module>",),
     "v2vproto.station.degrade": (),
     "v2vproto.station.lifecycle": (),
     "v2vproto.station.neighbors": (),
@@ -78,7 +84,6 @@ SCOPE: dict[str, tuple[str, ...]] = {
     "v2vproto.station.replay": (),
     "v2vproto.station.sequence": (),
     "v2vproto.station.transactions": (),
-    "v2vproto.station.verdict": ("*.__str__", "*.__repr__"),
     "v2vproto.security.envelope": (),
     "v2vproto.security.certificates": ("issue_certificate", "group_permissions", "*.to_json", "*.summary", "*.describe"),
     "v2vproto.security.trust": ("TrustStore.from_directory", "TrustStore.from_pki", "*load*"),

@@ -22,23 +22,23 @@ from conformance.runner import run_cases, select_cases
 from .conformance_helpers import v2v
 
 
-def _mutant(path: str, operator: str, original: str) -> mutation.Mutant:
-    found = [m for m in mutation.enumerate_mutants() if m.path == path and m.operator == operator and m.original == original]
-    assert found, (path, operator, original)
+def _mutant(module: str, operator: str, original: str) -> mutation.Mutant:
+    found = [m for m in mutation.enumerate_mutants([module]) if m.operator == operator and m.original == original]
+    assert found, (module, operator, original)
     return found[0]
 
 
 def test_a_mutant_runs_only_in_the_iut_never_in_the_oracle():
-    """A replay cache that never reports a replay: the mutant IUT fails the
-    replay case, the reference beside it (same process, same moment) passes,
-    and the real module is back in sys.modules after every request."""
+    """The replay check negated: the mutant IUT fails the replay case, the
+    reference beside it (same process, same moment) passes, and the real
+    module is back in sys.modules after every request."""
     real = sys.modules["v2vproto.station.replay"]
-    m = _mutant("v2vproto/station/replay.py", "core/ReplaceComparisonOperator_IsNot_Is", next(
-        mm.original for mm in mutation.enumerate_mutants(["v2vproto.station.replay"]) if mm.operator == "core/ReplaceComparisonOperator_IsNot_Is"
-    ))
+    m = _mutant("v2vproto.station.replay", "core/AddNot", "if (kind, generation_time, seq) in mem.keys:")
     source = mutation._mutated_source(mutation._source(m.module), m.operator, m.occurrence)
+    assert "if not (kind, generation_time, seq) in mem.keys:" in source
     shadow = mutation.Shadow(m.module, source)
     assert "v2vproto.station.station" in shadow.names and "conformance.iut" in shadow.names
+    assert "v2vproto.security.envelope" not in shadow.names  # it does not import the replay cache
     cases = select_cases(catalog(), ["RPL-001-a"])
     mutant_run = run_cases(cases, mutation.MutantIut(shadow), configure=configure_for, tx_checker=tx_checker, strict=True)
     assert sys.modules["v2vproto.station.replay"] is real

@@ -19,11 +19,11 @@ from typing import Any
 from ..model import Case, Step
 from .env import IUT_ID, PEER2, _pem, environment
 from .families import FAMILIES
-from .pinning import pinning_family, rules_family
+from .pinning import coverage_family, pinning_family
 from .wsmp import wsmp_family
 
 FAMILIES["pinning"] = pinning_family
-FAMILIES["rules"] = rules_family
+FAMILIES["coverage"] = coverage_family
 FAMILIES["wsmp"] = wsmp_family
 from .txchecks import check_trigger
 

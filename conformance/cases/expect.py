@@ -96,12 +96,16 @@ def check(case: Case, index: int, step: Step, stated: str | None, answer: dict[s
         raise ExpectationError(f"{case.id} step {index + 1} ({step.op}, {step.note!r}): the case states {stated!r}, the oracle answers {got!r}")
 
 
+def _ms(us: int) -> str:
+    return f"{us / 1000:.3f}".rstrip("0").rstrip(".") + " ms"
+
+
 def describe_step(step: Step) -> str:
     """One line for a step, generated from its data: when, what, what is expected."""
     t = step.fields.get("time")
     from .env import T0
 
-    when = "" if t is None else f" at T0{'+' if t >= T0 else '-'}{abs(t - T0) / 1000:g} ms"
+    when = "" if t is None else f" at T0{'+' if t >= T0 else '-'}{_ms(abs(t - T0))}"
     what = step.op if step.op != "query" else f"query {step.fields['what']}"
     if step.op == "trigger":
         what = f"trigger {step.fields.get('action')}"

@@ -17,7 +17,7 @@ from ..model import Case, Step
 from .env import IUT_ID, MS, OPERATOR, PEER, PEER2, S, T0, Environment
 from .families import RX_ALL, query, rx, tick, trigger
 
-__all__ = ["pinning_family", "rules_family"]
+__all__ = ["coverage_family", "pinning_family"]
 
 US = 1  # one microsecond, the finest instant a Time64 has
 
@@ -45,7 +45,7 @@ class _ids:
 
 
 def _ms(us: int) -> str:
-    return f"{us / 1000:g} ms"
+    return f"{us / 1000:.3f}".rstrip("0").rstrip(".") + " ms"
 
 
 def pinning_family(env: Environment) -> Iterator[Case]:
@@ -171,6 +171,25 @@ def pinning_family(env: Environment) -> Iterator[Case]:
         ("kinematics__speedAccuracy", SPEED_ACCURACY_UNAVAILABLE, "speed accuracy"),
     ):
         yield case("DEG-005", ("MSG-002",), f"a {label} at its unavailable sentinel ({value}) is low accuracy", [rx(env.beacon(OPERATOR, t, 1, **{path: value}), t, f"{label} unavailable", expect="DEGRADE DEGRADED_LOW_ACCURACY limited")], D)
+    # the sentinels are "unavailable", whatever the configured bounds: with
+    # bounds far above them, only the sentinel itself makes the cause
+    wide = {"max_horizontal_accuracy_dm": 20_000, "max_vertical_accuracy_dm": 20_000, "max_speed_accuracy_cms": 20_000}
+    for path, value, label in (
+        ("kinematics__horizontalAccuracy", DISTANCE_UNAVAILABLE, "horizontal accuracy"),
+        ("kinematics__verticalAccuracy", DISTANCE_UNAVAILABLE, "vertical accuracy"),
+        ("kinematics__speedAccuracy", SPEED_ACCURACY_UNAVAILABLE, "speed accuracy"),
+    ):
+        yield case(
+            "DEG-005",
+            ("MSG-002",),
+            f"with accuracy bounds of 2 km, a {label} of {value - 1} is a value (ACCEPT) and {value} is unavailable (DEGRADE)",
+            [
+                rx(env.beacon(OPERATOR, t, 1, **{path: value - 1}), t, f"{label} {value - 1}", expect="ACCEPT OK"),
+                rx(env.beacon(OPERATOR, t + 100 * MS, 2, **{path: value}), t + 100 * MS, f"{label} {value} (unavailable)", expect="DEGRADE DEGRADED_LOW_ACCURACY limited"),
+            ],
+            D,
+            wide,
+        )
     for status, verdict in (("noFix", "DEGRADE DEGRADED_LOW_INTEGRITY advisory"), ("differential", "ACCEPT OK"), ("rtkFixed", "ACCEPT OK")):
         yield case("DEG-002", (), f"gnssStatus {status}: {verdict}", [rx(env.beacon(OPERATOR, t, 1, navIntegrity__gnssStatus=status), t, f"gnssStatus {status}", expect=verdict)], D)
     for flags, verdict in ((b"\xc0", "DEGRADE DEGRADED_LOW_INTEGRITY advisory"), (b"\x40", "DEGRADE DEGRADED_LOW_INTEGRITY advisory"), (b"\xbf", "ACCEPT OK")):
@@ -343,8 +362,8 @@ def _with_carried(env: Environment, sid: int, t: int, seq: int, cert_coer: bytes
     return sign_data(codec.encode_pdu(env.beacon_value(sid, t, seq)), credential=fake, generation_time=t, signer="certificate")
 
 
-def rules_family(env: Environment) -> Iterator[Case]:
-    F = "pinning"
+def coverage_family(env: Environment) -> Iterator[Case]:
+    F = "coverage"
     t = T0
     ids = _ids()
     BQ = ("rx.beacon", "query.neighbors")

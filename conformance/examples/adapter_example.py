@@ -42,6 +42,7 @@ CAPABILITIES = [
     "query.transactions",
     "tx.beacon",
     "tx.coordination",
+    "rx.wsmp",
 ]
 TX_STATES = {"PROPOSED": "proposed", "COMMITTED": "committed", "ABORTED": "aborted", "CLEARED": "cleared", "EXPIRED": "expired"}
 
@@ -75,7 +76,11 @@ class Adapter:
         key = serialization.load_pem_private_key(ident["privateKey"].encode("ascii"), password=None)
         known = {f.name for f in dataclasses.fields(StationConfig) if f.init}
         params = {k: v for k, v in req["parameters"].items() if k in known}
-        self.station = ReferenceStation(StationConfig(**params), trust, Credential(cert, key))  # type: ignore[arg-type]
+        try:
+            config = StationConfig(**params)
+        except (TypeError, ValueError) as exc:  # parameters the station refuses (e.g. RPL-003)
+            raise Refused("BAD_REQUEST", f"configure.parameters: {exc}") from None
+        self.station = ReferenceStation(config, trust, Credential(cert, key))  # type: ignore[arg-type]
 
     def need(self) -> Any:
         if self.station is None:
@@ -96,8 +101,19 @@ class Adapter:
         if op == "shutdown":
             return {}
         if op == "rx":
-            # ---- the vendor's implementation: receive one frame
-            v = self.need().receive(base64.b64decode(req["frame"]), req["time"])
+            # ---- the vendor's implementation: receive one frame (a WSMP packet
+            # with layer "wsmp": its framing is checked first, spec/transport.md)
+            frame = base64.b64decode(req["frame"])
+            if req.get("layer") == "wsmp":
+                from v2vproto.wsmp import FramingError, unwrap_wsm
+
+                try:
+                    psid, frame, _ = unwrap_wsm(frame)
+                except FramingError as exc:
+                    return {"verdict": "REJECT", "reason": exc.reason.name, "rule": exc.rule, "authority": None, "events": []}
+                if psid != self.need().config.psid:
+                    return {"verdict": "REJECT", "reason": "UNAUTHORIZED_PSID", "rule": "WSM-008", "authority": None, "events": []}
+            v = self.need().receive(frame, req["time"])
             return {
                 "verdict": v.outcome.value,
                 "reason": v.reason.name,
@@ -156,6 +172,8 @@ class Adapter:
                     frame = station.clear(key, req.get("outcome", "completed"), now)
         except LocalProtocolError as exc:
             raise Refused("BAD_REQUEST", f"{exc.reason.name}: {exc.detail}") from None
+        except codec.CodecError as exc:  # a state or parameters not of their type (JER, ENC-006)
+            raise Refused("BAD_REQUEST", f"trigger {action}: {exc}") from None
         return {"frames": [base64.b64encode(frame).decode("ascii")], **extra}
 
 

@@ -36,6 +36,7 @@ examples:
   v2v conformance list -k replay             one family
   v2v conformance list -k 'SEC-*' --json     as JSON, one object per case
   v2v conformance list -k RPL-001-a --steps --json   a case's whole trace
+  v2v conformance list -k pinning --steps    each step and the answer it states
 """
 
 RUN_EPILOG = """\
@@ -63,7 +64,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     lp = csub.add_parser("list", help="list the cases (dry run)", epilog=LIST_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     _selection(lp)
     lp.add_argument("--json", action="store_true", help="one JSON object per case on standard output")
-    lp.add_argument("--steps", action="store_true", help="with --json: include each case's trace and the oracle's answers")
+    lp.add_argument("--steps", action="store_true", help="each case's steps, each with the answer it states (with --json: the whole trace and the oracle's answers)")
     lp.set_defaults(func=run_list)
 
     rp = csub.add_parser("run", help="run the cases against an IUT", epilog=RUN_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -170,7 +171,7 @@ REPLAY_EPILOG = """\
 examples:
   v2v conformance replay findings/0001-security-replay-s3.json --iut "v2v iut --fault no-replay-check"
   v2v conformance replay findings/0001-security-replay-s3.json --iut "python my_adapter.py" --json
-  v2v iut < findings/0001-security-replay-s3.ndjson     the raw requests, straight into an adapter
+  cat findings/0001-security-replay-s3.ndjson | v2v iut     the raw requests, straight into an adapter
 
 Every request of the reproducer goes to the IUT and to a fresh reference
 oracle; each answer pair is graded as v2v conformance fuzz --differential
@@ -208,6 +209,14 @@ def run_list(args: argparse.Namespace) -> int:
     if args.json:
         for c in cases:
             emit_json(c.describe() if args.steps else c.summary())
+        return ExitCode.OK
+    if args.steps:
+        from conformance.cases.expect import describe_step
+
+        for c in cases:
+            out.print(f"[bold]{c.id}[/] ({c.family}; {', '.join(c.rules)}): {escape(c.description)}")
+            for n, step in enumerate(c.steps, 1):
+                out.print(f"  {n:2d}. {escape(describe_step(step))}", highlight=False)
         return ExitCode.OK
     from rich.table import Table
 
