@@ -72,7 +72,9 @@ __all__ = [
 #: event and verdict record types) and ``station/__init__.py`` hold no
 #: decision and are not mutated.
 SCOPE: dict[str, tuple[str, ...]] = {
-    "v2vproto.station.station": (),
+    # station API that no adapter request reaches (the adapter protocol asks
+    # for verdicts, expiries, tables and frames, not these)
+    "v2vproto.station.station": ("ReferenceStation.authoritative", "ReferenceStation.memory", "ReferenceStation.next_timer"),
     # the defaults are not the IUT's to use: every configure request carries
     # every parameter [IUT-012] (the runner's, from the unmutated defaults);
     # what the IUT computes from them (__post_init__, max_age_us) is mutated
@@ -83,7 +85,7 @@ SCOPE: dict[str, tuple[str, ...]] = {
     "v2vproto.station.peek": ("rewrite_header",),
     "v2vproto.station.replay": (),
     "v2vproto.station.sequence": (),
-    "v2vproto.station.transactions": (),
+    "v2vproto.station.transactions": ("TransactionInfo.authoritative",),
     "v2vproto.security.envelope": (),
     "v2vproto.security.certificates": ("issue_certificate", "group_permissions", "*.to_json", "*.summary", "*.describe"),
     "v2vproto.security.trust": ("TrustStore.from_directory", "TrustStore.from_pki", "*load*"),
@@ -332,8 +334,8 @@ def enumerate_mutants(modules: Sequence[str] | None = None, operators: Sequence[
                 nth = on_line[line]
                 on_line[line] += 1
                 text = lines[line - 1]
-                if line in skip or "pragma: no mutate" in text or text.lstrip().startswith("#"):
-                    continue
+                if line in skip or "pragma: no mutate" in text or text.lstrip().startswith(("#", "@")):
+                    continue  # a decorator's arguments (dataclass slots, frozen) are no decision
                 # parso columns count characters, ast's UTF-8 octets: equal on ASCII lines
                 if _in_spans((start[0], start[1]), strings):
                     continue

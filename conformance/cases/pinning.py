@@ -28,7 +28,7 @@ _FIRST_FREE = {
     "DEG-001": "c", "DEG-002": "d", "DEG-004": "c", "DEG-005": "c", "DEG-006": "c",
     "BEL-002": "b", "LIF-005": "b", "LIF-006": "c", "LIF-011": "b", "TX-001": "c",
     "RPL-003": "a", "SEQ-004": "b", "RCV-010": "b", "TX-003": "c", "LIF-012": "b",
-    "BEL-003": "b", "RPL-004": "b",
+    "BEL-003": "b", "RPL-004": "b", "SEQ-003": "c", "SEQ-001": "e", "RPL-001": "f", "LIF-008": "b",
 }
 
 
@@ -313,6 +313,219 @@ def pinning_family(env: Environment) -> Iterator[Case]:
                 rx(env.beacon(OPERATOR, t + silent, 3), t + silent, "beacon seq 3 of 1002", expect=verdict),
             ],
             B,
+        )
+
+    # SEQ-004 counts the silence from the last receipt: exactly 10 s of it is
+    # not yet "after" 10 s, and a frame generated early but heard late is
+    # remembered from when it was heard
+    yield case(
+        "SEQ-004",
+        (),
+        "a sender silent exactly 10000 ms (the sequence memory) is still remembered: a lower sequence number is OUT_OF_ORDER_BEACON",
+        [
+            rx(env.beacon(OPERATOR, t, 500), t, "beacon seq 500", expect="ACCEPT OK"),
+            rx(env.beacon(PEER, t + 10 * S, 1), t + 10 * S, "another station's beacon, 10 s later", expect="ACCEPT OK"),
+            rx(env.beacon(OPERATOR, t + 10 * S, 3), t + 10 * S, "beacon seq 3 of 1002", expect="ACCEPT OUT_OF_ORDER_BEACON"),
+        ],
+    )
+    yield case(
+        "SEQ-004",
+        (),
+        "the sequence memory counts from receipt: a beacon generated at T0 and heard at +500 ms is remembered at +10.2 s",
+        [
+            rx(env.beacon(OPERATOR, t, 500), t + 500 * MS, "beacon seq 500, heard 500 ms after generation", expect="DEGRADE DEGRADED_PAST_DEADLINE advisory"),
+            rx(env.beacon(PEER, t + 10_200 * MS, 1), t + 10_200 * MS, "another station's beacon at +10.2 s", expect="ACCEPT OK"),
+            rx(env.beacon(OPERATOR, t + 10_200 * MS, 3), t + 10_200 * MS, "beacon seq 3 of 1002", expect="ACCEPT OUT_OF_ORDER_BEACON"),
+        ],
+    )
+    # SEQ-003: newer means newer in sequence AND in generation time
+    yield case(
+        "SEQ-003",
+        ("BEL-001",),
+        "a beacon newer in sequence but of the same generation time does not update belief: OUT_OF_ORDER_BEACON",
+        [
+            rx(env.beacon(OPERATOR, t, 1), t, "beacon seq 1 at T0", expect="ACCEPT OK"),
+            rx(env.beacon(OPERATOR, t, 2), t + 10 * MS, "beacon seq 2, also generated at T0", expect="ACCEPT OUT_OF_ORDER_BEACON"),
+            query("neighbors", t + 10 * MS, expect="neighbors: 1002 seq 1 limited"),
+        ],
+        BQ,
+    )
+    # SEQ-001: serial order over 16 bits, the half range exactly
+    for first, second, verdict in ((100, 100 + 20_000, "ACCEPT OK"), (100, 100 + 32_767, "ACCEPT OK"), (100, 100 + 40_000, "ACCEPT OUT_OF_ORDER_BEACON"), (40_000, 100, "ACCEPT OK")):
+        yield case(
+            "SEQ-001",
+            ("SEQ-003",),
+            f"beacon sequence {first} then {second} ({(second - first) % 65536} ahead in 16-bit serial order): {verdict.split()[-1]}",
+            [rx(env.beacon(OPERATOR, t, first), t, f"beacon seq {first}", expect="ACCEPT OK"), rx(env.beacon(OPERATOR, t + 100 * MS, second), t + 100 * MS, f"beacon seq {second}", expect=verdict)],
+        )
+
+    # -- RPL-004 / RPL-003: the replay memory's bounds -----------------------------------------
+    per4 = {"replay_per_sender": 4}
+    bs = [env.beacon(OPERATOR, t + i * 10 * MS, i + 1, validityMs=5000) for i in range(5)]
+    yield case(
+        "RPL-004",
+        (),
+        "with 4 replay keys per sender, 4 keys fit: an unseen older frame is not a replay (OUT_OF_ORDER_BEACON), a seen one is",
+        [rx(b, t + i * 10 * MS, f"beacon seq {i + 1}", expect="ACCEPT OK") for i, b in enumerate(bs[:4])]
+        + [
+            rx(env.beacon(OPERATOR, t - 5 * MS, 9, validityMs=5000), t + 40 * MS, "an unseen beacon generated before all of them", expect="ACCEPT OUT_OF_ORDER_BEACON"),
+            rx(bs[0], t + 50 * MS, "beacon seq 1 again", expect="REJECT REPLAYED_SPDU"),
+        ],
+        B,
+        per4,
+    )
+    yield case(
+        "RPL-004",
+        (),
+        "with 4 keys per sender, the fifth drops the two oldest and raises the floor to the second: unseen frames at or below it are refused, above it not",
+        [rx(b, t + i * 10 * MS, f"beacon seq {i + 1}", expect="ACCEPT OK") for i, b in enumerate(bs)]
+        + [
+            rx(env.beacon(OPERATOR, t + 10 * MS, 20, validityMs=5000), t + 50 * MS, "unseen, generated at the floor (T0 + 10 ms)", expect="REJECT REPLAYED_SPDU"),
+            rx(env.beacon(OPERATOR, t + 11 * MS, 21, validityMs=5000), t + 51 * MS, "unseen, generated 1 ms above the floor", expect="ACCEPT OUT_OF_ORDER_BEACON"),
+            rx(bs[2], t + 52 * MS, "beacon seq 3 again (kept)", expect="REJECT REPLAYED_SPDU"),
+            rx(bs[4], t + 53 * MS, "beacon seq 5 again (kept)", expect="REJECT REPLAYED_SPDU"),
+        ],
+        B,
+        per4,
+    )
+    two = {"max_senders": 2}
+    yield case(
+        "RPL-004",
+        ("SEQ-004",),
+        "with memory for 2 senders, two senders fit: an unseen frame of the first, as old as its last, is not a replay",
+        [
+            rx(env.beacon(OPERATOR, t, 1), t, "1002 seq 1", expect="ACCEPT OK"),
+            rx(env.beacon(PEER, t + 10 * MS, 1), t + 10 * MS, "1003 seq 1", expect="ACCEPT OK"),
+            rx(env.beacon(OPERATOR, t, 5), t + 20 * MS, "1002 seq 5, generated at T0 too (unseen)", expect="ACCEPT OUT_OF_ORDER_BEACON"),
+        ],
+        B,
+        two,
+    )
+    yield case(
+        "RPL-004",
+        (),
+        "with memory for 2 senders, a third evicts the least recently heard; an unseen frame of the evicted sender no newer than its last is refused (floor)",
+        [
+            rx(env.beacon(OPERATOR, t, 1), t, "1002 seq 1", expect="ACCEPT OK"),
+            rx(env.beacon(PEER, t + 10 * MS, 1), t + 10 * MS, "1003 seq 1", expect="ACCEPT OK"),
+            rx(env.beacon(PEER2, t + 20 * MS, 1, signer="certificate"), t + 20 * MS, "1004 seq 1: 1002 is evicted", expect="ACCEPT OK"),
+            rx(env.beacon(OPERATOR, t, 5), t + 30 * MS, "1002 seq 5, generated at T0 (unseen, at the floor)", expect="REJECT REPLAYED_SPDU"),
+            rx(env.beacon(PEER2, t + 20 * MS, 7), t + 40 * MS, "1004 seq 7 at 1004's last time (unseen; 1004 is remembered)", expect="ACCEPT OUT_OF_ORDER_BEACON"),
+        ],
+        B,
+        two,
+    )
+    yield case(
+        "SEQ-004",
+        ("RPL-004",),
+        "with memory for 2 senders, sequence memory holds both classes of both: an older beacon of the first is still OUT_OF_ORDER_BEACON",
+        [
+            rx(env.beacon(OPERATOR, t, 9), t, "1002 beacon seq 9", expect="ACCEPT OK"),
+            rx(env.beacon(PEER, t + 10 * MS, 9), t + 10 * MS, "1003 beacon seq 9", expect="ACCEPT OK"),
+            rx(P(t + 20 * MS, 1), t + 20 * MS, "1002 PROPOSE seq 1", expect="ACCEPT OK"),
+            rx(env.coordination("propose", PEER, t + 30 * MS, 1, participants=(PEER, IUT_ID), txid=9), t + 30 * MS, "1003 PROPOSE seq 1", expect="ACCEPT OK"),
+            rx(env.beacon(OPERATOR, t + 40 * MS, 3), t + 40 * MS, "1002 beacon seq 3", expect="ACCEPT OUT_OF_ORDER_BEACON"),
+        ],
+        RX_ALL,
+        two,
+    )
+    # RPL-003: the memory covers the whole window; a key exactly window-old is
+    # still held when the memory is purged
+    C = lambda t_, seq, txid: env.coordination("propose", OPERATOR, t_, seq, txid=txid, participants=(OPERATOR, PEER), validity_ms=5000)  # noqa: E731
+    pa = C(t, 1, 7)
+    yield case(
+        "RPL-003",
+        ("RPL-001",),
+        "a PROPOSE replayed exactly 2000 ms later (its maximum age) is REPLAYED_SPDU: the purge at that instant keeps a key as old as the window",
+        [rx(pa, t, "PROPOSE txid 7 at T0", expect="ACCEPT OK"), rx(pa, t + 2 * S, "the same frame 2000 ms later", expect="REJECT REPLAYED_SPDU")],
+        RX_ALL,
+    )
+    pb, pc = C(t, 2, 8), C(t + 500 * MS, 3, 9)
+    yield case(
+        "RPL-003",
+        ("RPL-001",),
+        "with keys older than, exactly as old as and younger than the window, the purge drops only the older: the one exactly window-old is still a replay",
+        [
+            rx(C(t - 1 * MS, 1, 7), t - 1 * MS, "PROPOSE txid 7 at T0 - 1 ms", expect="ACCEPT OK"),
+            rx(pb, t, "PROPOSE txid 8 at T0", expect="ACCEPT OK"),
+            rx(pc, t + 500 * MS, "PROPOSE txid 9 at T0 + 500 ms", expect="ACCEPT OK"),
+            rx(pb, t + 2 * S, "txid 8 again, 2000 ms after it", expect="REJECT REPLAYED_SPDU"),
+        ],
+        RX_ALL,
+    )
+    # a frame generated at the very origin of Time64 (2004-01-01) is no replay
+    # of anything: the signer's ticket is not valid then
+    yield Case(
+        ids("RPL-001"),
+        F,
+        ("RPL-001", "TRU-003", "RCV-010"),
+        "at Time64 0 (2004-01-01T00:00:00) a fresh beacon is judged by its ticket (not yet valid), never as a replay",
+        (rx(env.beacon(OPERATOR, 0, 1), 0, "beacon generated and received at Time64 0", expect="REJECT CERTIFICATE_NOT_YET_VALID"),),
+        B,
+    )
+
+    # -- LIF-012 / LIF-008: the transaction table's bound and retention ----------------------
+    A = lambda t_, seq, txid: env.coordination("abort", OPERATOR, t_, seq, txid=txid, participants=(OPERATOR, PEER))  # noqa: E731
+    QT = RX_ALL + ("query.transactions",)
+    yield case(
+        "LIF-012",
+        ("LIF-008",),
+        "with room for one transaction, a terminal one makes room: PROPOSE, ABORT, another PROPOSE is accepted and replaces it",
+        [
+            rx(P(t, 1, txid=7), t, "PROPOSE txid 7", expect="ACCEPT OK"),
+            rx(A(t + 10 * MS, 2, 7), t + 10 * MS, "ABORT txid 7 by its initiator", expect="ACCEPT OK"),
+            rx(P(t + 20 * MS, 3, txid=8), t + 20 * MS, "PROPOSE txid 8", expect="ACCEPT OK"),
+            query("transactions", t + 20 * MS, expect="transactions: 1002/8 proposed"),
+            tick(t + 30 * MS, "the timers afterwards", expect="expired: none"),
+        ],
+        QT + ("timers",),
+        {"max_transactions": 1},
+    )
+    yield case(
+        "LIF-012",
+        ("LIF-008",),
+        "with room left, a terminal transaction is kept (retained), not evicted",
+        [
+            rx(P(t, 1, txid=7), t, "PROPOSE txid 7", expect="ACCEPT OK"),
+            rx(A(t + 10 * MS, 2, 7), t + 10 * MS, "ABORT txid 7", expect="ACCEPT OK"),
+            rx(P(t + 20 * MS, 3, txid=8), t + 20 * MS, "PROPOSE txid 8", expect="ACCEPT OK"),
+            query("transactions", t + 20 * MS, expect="transactions: 1002/7 aborted; 1002/8 proposed"),
+        ],
+        QT,
+        {"max_transactions": 3},
+    )
+    yield case(
+        "LIF-012",
+        ("LIF-008",),
+        "with room for two, the oldest terminal transaction makes room, not the newest",
+        [
+            rx(P(t, 1, txid=7), t, "PROPOSE txid 7", expect="ACCEPT OK"),
+            rx(A(t + 10 * MS, 2, 7), t + 10 * MS, "ABORT txid 7", expect="ACCEPT OK"),
+            rx(P(t + 20 * MS, 3, txid=8), t + 20 * MS, "PROPOSE txid 8", expect="ACCEPT OK"),
+            rx(A(t + 30 * MS, 4, 8), t + 30 * MS, "ABORT txid 8", expect="ACCEPT OK"),
+            rx(P(t + 40 * MS, 5, txid=9), t + 40 * MS, "PROPOSE txid 9", expect="ACCEPT OK"),
+            query("transactions", t + 40 * MS, expect="transactions: 1002/8 aborted; 1002/9 proposed"),
+        ],
+        QT,
+        {"max_transactions": 2},
+    )
+    for at, listed, again in (
+        (60_000 * MS - US, "transactions: 1002/7 aborted", "REJECT TRANSACTION_ID_REUSED"),
+        (60_000 * MS, "transactions: none", "ACCEPT OK"),
+    ):
+        ended = t + 100 * MS
+        yield case(
+            "LIF-008",
+            ("LIF-012",),
+            f"a transaction ended at T0 + 100 ms is retained {_ms(at)} later {'(its ID still taken)' if again.startswith('REJECT') else '... no longer: retention 60000 ms (its ID free again)'}",
+            [
+                rx(P(t, 1, txid=7), t, "PROPOSE txid 7", expect="ACCEPT OK"),
+                rx(A(ended, 2, 7), ended, "ABORT txid 7", expect="ACCEPT OK"),
+                tick(ended + at, f"{_ms(at)} after it ended", expect="expired: none"),
+                query("transactions", ended + at, expect=listed),
+                rx(P(ended + at, 3, txid=7, not_before=ended + at), ended + at, "PROPOSE txid 7 again", expect=again),
+            ],
+            QT + ("timers",),
         )
 
     # -- interactions: two classes from one sender, two transactions ------------------------
