@@ -81,7 +81,7 @@ SCOPE: dict[str, tuple[str, ...]] = {
     "v2vproto.station.config": ("<module>",),
     "v2vproto.station.degrade": (),
     "v2vproto.station.lifecycle": (),
-    "v2vproto.station.neighbors": (),
+    "v2vproto.station.neighbors": ("usable", "NeighborEntry.age", "NeighborEntry.intent", "NeighborEntry.degraded", "NeighborTable.next_deadline"),
     "v2vproto.station.peek": ("rewrite_header",),
     "v2vproto.station.replay": (),
     "v2vproto.station.sequence": (),
@@ -89,7 +89,7 @@ SCOPE: dict[str, tuple[str, ...]] = {
     "v2vproto.security.envelope": (),
     "v2vproto.security.certificates": ("issue_certificate", "group_permissions", "*.to_json", "*.summary", "*.describe"),
     "v2vproto.security.trust": ("TrustStore.from_directory", "TrustStore.from_pki", "*load*"),
-    "v2vproto.security.ssp": ("make_ssp",),
+    "v2vproto.security.ssp": ("make_ssp", "make_ssp_range"),
     "conformance.iut": ("serve_stdio", "serve_tcp", "_serve", "ReferenceIut.op_hello"),
 }
 
@@ -379,18 +379,43 @@ class Equivalent:
 
 
 def load_equivalents(path: Path = EQUIVALENTS_FILE) -> dict[tuple[str, str, str, str, int], Equivalent]:
-    """The checked-in equivalent mutants, by key.  Every entry needs a reason."""
+    """The checked-in equivalent mutants, by key.  Every entry needs a reason.
+
+    An entry names one mutant exactly, or (``pattern = true``) every mutant
+    whose function, operator and original line match its globs (``nth``
+    left out: any position on the line); a pattern's key has ``nth`` -1."""
     if not path.exists():
         return {}
     data = tomllib.loads(path.read_text(encoding="utf-8"))
     out = {}
     for i, entry in enumerate(data.get("equivalent", [])):
-        missing = [k for k in ("file", "function", "operator", "original", "mutated", "reason") if not str(entry.get(k, "")).strip()]
+        pattern = bool(entry.get("pattern", False))
+        need = ("file", "function", "operator", "original", "reason") + (() if pattern else ("mutated",))
+        missing = [k for k in need if not str(entry.get(k, "")).strip()]
         if missing:
             raise ValueError(f"{path.name}: equivalent[{i}]: missing {', '.join(missing)}")
-        eq = Equivalent(entry["file"], entry["function"], entry["operator"], entry["original"], int(entry.get("nth", 0)), entry["mutated"], entry["reason"])
+        nth = -1 if pattern else int(entry.get("nth", 0))
+        eq = Equivalent(entry["file"], entry["function"], entry["operator"], entry["original"], nth, entry.get("mutated", ""), entry["reason"])
         out[eq.key] = eq
     return out
+
+
+def _matches(eq: Equivalent, m: Mutant) -> bool:
+    if eq.nth >= 0:
+        return eq.key == m.key
+    return (
+        eq.file == m.path
+        and fnmatch.fnmatchcase(m.function, eq.function)
+        and fnmatch.fnmatchcase(m.operator, eq.operator)
+        and fnmatch.fnmatchcase(m.original, eq.original)
+    )
+
+
+def equivalent_for(m: Mutant, equivalents: dict[tuple[str, str, str, str, int], Equivalent]) -> Equivalent | None:
+    exact = equivalents.get(m.key)
+    if exact is not None:
+        return exact
+    return next((e for e in equivalents.values() if e.nth < 0 and _matches(e, m)), None)
 
 
 # -- shadow modules --------------------------------------------------------------------
@@ -724,9 +749,9 @@ def run_mutation(
         mutants = [m for m in mutants if any(fnmatch.fnmatchcase(m.ident, p) or m.ident.startswith(p) for p in only)]
     total = len(mutants)
     equivalents = load_equivalents(equivalents_path)
-    all_keys = {m.key for m in mutants}
     full_scope = set(modules) == set(SCOPE) and tuple(operators) == OPERATORS and not only
-    stale = [dataclasses.asdict(e) for k, e in equivalents.items() if full_scope and k not in all_keys]
+    every = enumerate_mutants(modules, operators) if full_scope else []
+    stale = [dataclasses.asdict(e) for k, e in equivalents.items() if full_scope and not any(_matches(e, m) for m in every)]
     if sample is not None and sample < len(mutants):
         mutants = sorted(random.Random(seed).sample(mutants, sample), key=lambda m: (m.path, m.line, m.operator, m.occurrence))
     # 2. which case reaches which line of the reference
@@ -737,7 +762,7 @@ def run_mutation(
     report = MutationReport(total_mutants=total, sampled=sample is not None and sample < total, baseline_seconds=baseline_seconds, stale_equivalents=stale)
     for i, mutant in enumerate(mutants):
         m0 = time.monotonic()
-        eq = equivalents.get(mutant.key)
+        eq = equivalent_for(mutant, equivalents)
         if eq is not None:
             result = MutantResult(mutant, "equivalent", detail=eq.reason, mutated=eq.mutated)
         else:

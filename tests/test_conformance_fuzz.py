@@ -160,14 +160,14 @@ def differential_reference_report():
     return fuzz_iut(LocalIut(ReferenceIut), seed=0, count=COUNT, differential=True)
 
 
-@pytest.mark.rule("IUT-030", "IUT-031")
+@pytest.mark.rule("IUT-030", "IUT-034")
 def test_differential_reference_has_no_finding(differential_reference_report) -> None:
     r = differential_reference_report
     assert r.findings == [] and r.as_json()["mode"] == "differential", r.as_json()["findings"][:3]
     assert {"degrade", "transmit"} <= set(r.by_kind)
 
 
-@pytest.mark.rule("IUT-030", "IUT-032")
+@pytest.mark.rule("IUT-034")
 @pytest.mark.parametrize("fault", sorted(DIFFERENTIAL_EXPECTED))
 def test_differential_mode_grades_every_fault(fault: str, tmp_path: Path) -> None:
     report = fuzz_iut(LocalIut(faulty.FAULTS[fault].factory), seed=0, count=100, differential=True, out_dir=tmp_path)
@@ -175,6 +175,7 @@ def test_differential_mode_grades_every_fault(fault: str, tmp_path: Path) -> Non
     assert all(f.kind in ("security", "safety", "strictness", "reason") for f in report.findings)
 
 
+@pytest.mark.rule("IUT-034")
 def test_grades_of_single_answers() -> None:
     from conformance.fuzz import grade_step
 
@@ -198,7 +199,7 @@ def test_grades_of_single_answers() -> None:
     assert grade_step(q, n, {"ok": True, "neighbors": [{"stationId": 1002, "sequence": 1, "authority": "full"}]})[0] == "safety"
 
 
-@pytest.mark.rule("IUT-033")
+@pytest.mark.rule("IUT-035", "IUT-033")
 def test_cli_replay_reproduces_a_finding_and_an_adapter_reads_its_ndjson(tmp_path: Path) -> None:
     v2v = [sys.executable, "-m", "v2vproto"]
     faulty_iut = f"{sys.executable} -m v2vproto iut --fault no-replay-check"

@@ -58,8 +58,8 @@ def test_mutants_have_stable_keys_and_cite_rules():
 
 def test_every_equivalent_names_a_mutant_and_gives_a_reason():
     equivalents = mutation.load_equivalents()
-    keys = {m.key for m in mutation.enumerate_mutants()}
-    stale = [e for k, e in equivalents.items() if k not in keys]
+    mutants = mutation.enumerate_mutants()
+    stale = [e for e in equivalents.values() if not any(mutation._matches(e, m) for m in mutants)]
     assert stale == []
     assert all(len(e.reason) > 20 for e in equivalents.values())
 

@@ -14,7 +14,8 @@ Stations:
 * **1005** holds a ticket that expired before the suite's time origin,
   **1006** one that is not yet valid (each from its own trusted root);
 * **1007** holds a ticket whose SSP is of an unknown version (outside its CA's
-  range), **1008** one whose SSP grants no coordination function;
+  range), **1008** one whose SSP grants no coordination function, **1015**
+  one whose SSP grants hazardClear only (the last bit: `01 01`);
 * the *rogue* PKI re-issues 1002 under a root nobody trusts;
 * the *wide* PKI (a trusted root whose authorization CA may also issue the
   PSIDs :data:`OTHER_PSIDS`, and SSPs of any version and length for ours)
@@ -50,7 +51,7 @@ from v2vproto.security.time import iso_to_time64, ms_to_time64, time64_to_time32
 
 from ..protocol import b64encode
 
-__all__ = ["DEEP_CHAIN_ID", "IUT_ID", "OPERATOR", "OTHER_PSIDS", "PEER", "PEER2", "T0", "Environment", "environment"]
+__all__ = ["DEEP_CHAIN_ID", "HAZARD_ONLY_ID", "IUT_ID", "OPERATOR", "OTHER_PSIDS", "PEER", "PEER2", "T0", "Environment", "environment"]
 
 #: The suite's time origin: 2026-06-01T12:00:00Z as Time64 (µs).
 T0 = ms_to_time64(messages.EXAMPLE_TIME_MS)
@@ -71,6 +72,7 @@ MULTI_PSID_ID = 1011
 V2_SSP_ID = 1012
 LONG_SSP_ID = 1013
 DEEP_CHAIN_ID = 1014
+HAZARD_ONLY_ID = 1015
 
 #: PSIDs other than the protocol's that the wide PKI's CA may issue.
 OTHER_PSIDS = (0x20, 0x21)
@@ -237,7 +239,8 @@ def environment() -> Environment:
 
     # 1007: an SSP of an unknown format version, outside the CA's range [PKI-022];
     # 1008: an SSP of the right version granting no function [PKI-010]
-    for sid, ssp in ((BAD_SSP_ID, bytes((2, 0xFF))), (NO_FUNCTION_ID, bytes((1, 0x00)))):
+    # 1015: only the last function bit, hazardClear [PKI-010]
+    for sid, ssp in ((BAD_SSP_ID, bytes((2, 0xFF))), (NO_FUNCTION_ID, bytes((1, 0x00))), (HAZARD_ONLY_ID, bytes((1, 0x01)))):
         key = private_key_from_seed(SEED, f"aircraft-{sid}")
         cert = issue_certificate(
             subject_key=key.public_key(),

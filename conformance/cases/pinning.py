@@ -28,7 +28,7 @@ _FIRST_FREE = {
     "DEG-001": "c", "DEG-002": "d", "DEG-004": "c", "DEG-005": "c", "DEG-006": "c",
     "BEL-002": "b", "LIF-005": "b", "LIF-006": "c", "LIF-011": "b", "TX-001": "c",
     "RPL-003": "a", "SEQ-004": "b", "RCV-010": "b", "TX-003": "c", "LIF-012": "b",
-    "BEL-003": "b", "RPL-004": "b", "SEQ-003": "c", "SEQ-001": "e", "RPL-001": "f", "LIF-008": "b",
+    "BEL-003": "b", "RPL-004": "b", "SEQ-003": "c", "SEQ-001": "e", "RPL-001": "f", "LIF-008": "b", "BEL-004": "b", "TRU-007": "e", "PKI-012": "c",
 }
 
 
@@ -238,6 +238,33 @@ def pinning_family(env: Environment) -> Iterator[Case]:
             tick(t + 5 * S, "5 s: 3 s after the second", expect="expired: neighbor 1002"),
         ],
         ("rx.beacon", "timers"),
+    )
+
+    yield case(
+        "BEL-002",
+        ("BEL-003",),
+        "of two neighbors heard 1 s apart, only the one due expires: the other stays",
+        [
+            rx(env.beacon(OPERATOR, t, 1), t, "1002 at T0", expect="ACCEPT OK"),
+            rx(env.beacon(PEER, t + 1 * S, 1), t + 1 * S, "1003 at T0 + 1 s", expect="ACCEPT OK"),
+            tick(t + 3 * S, "3 s after 1002", expect="expired: neighbor 1002"),
+            query("neighbors", t + 3 * S, expect="neighbors: 1003 seq 1 limited"),
+            tick(t + 4 * S - US, "1 µs before 1003 is due", expect="expired: none"),
+            tick(t + 4 * S, "3 s after 1003", expect="expired: neighbor 1003"),
+        ],
+        ("rx.beacon", "query.neighbors", "timers"),
+    )
+    # BEL-004 / MSG-015: authority.validUntil is inclusive, in ms
+    yield case(
+        "BEL-004",
+        ("MSG-015",),
+        "a claim valid until T0 + 100 ms holds through 100.999 ms and lapses at 101 ms",
+        [
+            rx(env.beacon(OPERATOR, t, 1, authority__validUntil=t // MS + 100), t, "authority.validUntil = T0 + 100 ms", expect="ACCEPT OK"),
+            query("neighbors", t + 101 * MS - US, expect="neighbors: 1002 seq 1 limited"),
+            query("neighbors", t + 101 * MS, expect="neighbors: 1002 seq 1 none"),
+        ],
+        BQ,
     )
 
     # -- LIF-005: the proposal timeout counts from generation, bounded by the window -------
@@ -527,6 +554,29 @@ def pinning_family(env: Environment) -> Iterator[Case]:
             ],
             QT + ("timers",),
         )
+
+    # -- TRU-007 / PKI-012: each function bit on its own -----------------------------------
+    from .env import HAZARD_ONLY_ID, V2_SSP_ID
+
+    H = lambda fn, t_, seq, txid: env.coordination("propose", HAZARD_ONLY_ID, t_, seq, function=fn, txid=txid, participants=(HAZARD_ONLY_ID, IUT_ID))  # noqa: E731
+    yield case(
+        "TRU-007",
+        ("PKI-010",),
+        "a ticket whose SSP grants hazardClear only (01 01) may propose hazardClear and not yieldPass (the first bit)",
+        [
+            rx(H("yieldPass", t, 1, 1), t, "yieldPass PROPOSE of 1015", expect="REJECT FUNCTION_NOT_PERMITTED_BY_SSP"),
+            rx(H("hazardClear", t + 10 * MS, 2, 2), t + 10 * MS, "hazardClear PROPOSE of 1015", expect="ACCEPT OK"),
+            query("transactions", t + 10 * MS, expect="transactions: 1015/2 proposed"),
+        ],
+        QT,
+    )
+    yield case(
+        "PKI-012",
+        ("TRU-007",),
+        "an SSP of another version grants no function, not even the last bit's: hazardClear of 1012 (SSP 02 FF) is refused",
+        [rx(env.coordination("propose", V2_SSP_ID, t, 1, function="hazardClear", participants=(V2_SSP_ID, IUT_ID)), t, "hazardClear PROPOSE of 1012", expect="REJECT FUNCTION_NOT_PERMITTED_BY_SSP")],
+        RX_ALL,
+    )
 
     # -- interactions: two classes from one sender, two transactions ------------------------
     yield case(
