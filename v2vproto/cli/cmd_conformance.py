@@ -118,6 +118,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     mp.add_argument("--force", action="store_true", help="overwrite an existing report file")
     mp.add_argument("--show", type=int, default=40, metavar="N", help="survivors listed in the summary (default 40)")
     mp.add_argument("--no-progress", action="store_true", help="no progress bar")
+    mp.add_argument("--verbose", action="store_true", help="one line per mutant on standard error as it is judged")
     mp.set_defaults(func=run_mutate)
 
 
@@ -374,6 +375,8 @@ def run_mutate(args: argparse.Namespace) -> int:
 
             def on_result(r: Any, i: int, n: int) -> None:
                 progress.update(task, total=n, completed=i, last=f"{r.status} {r.mutant.path}:{r.mutant.line}")
+                if args.verbose:
+                    err.print(escape(f"{i}/{n} {r.status} {r.mutant.ident} {r.killed_by or ''} {r.seconds:.2f} s"), highlight=False)
 
             report = mutation.run_mutation(modules=modules, sample=args.sample, seed=args.seed, case_patterns=args.select, only=args.mutant, on_result=on_result)
     except mutation.MutationToolMissing as exc:
