@@ -266,7 +266,8 @@ def _faults() -> dict[str, Fault]:
             _station_iut(NoReplayCheckStation, "no-replay-check"),
             # RPL-001-c, -d: the replayed PROPOSE / COMMIT is still rejected, by the
             # lifecycle (NON-STRICT); RPL-002-b likewise by the signature
-            ("RPL-001-a", "RPL-001-b", "RPL-001-e", "RPL-002-c", "RPL-004-a", "TRC-042-c", "TRC-042-d", "TRC-042-g", "TRC-042-h", "WSM-008-c"),
+            ("RPL-001-a", "RPL-001-b", "RPL-001-e", "RPL-002-c", "RPL-004-a", "TRC-042-c", "TRC-042-d", "TRC-042-g", "TRC-042-h", "WSM-008-c")
+            + ("RPL-004-b", "RPL-004-c", "RPL-004-e"),
         ),
         Fault(
             "clock-tolerance-5s",
@@ -283,7 +284,7 @@ def _faults() -> dict[str, Fault]:
             # GEN-003-a, RCV-001-a: still rejected, for another reason (NON-STRICT)
             ("RLV-002-a", "RLV-002-b", "RLV-002-c", "RLV-002-d", "RLV-002-e", "RCV-010-a", "DEG-001-a", "SEQ-004-a")
             # the boundary cases of the maximum ages and the deadline (conformance/cases/pinning.py)
-            + ("DEG-001-d", "DEG-001-e", "DEG-006-d", "DEG-006-g", "RLV-002-f", "RLV-002-g", "RLV-002-h", "RLV-002-i", "RLV-005-c", "RLV-005-e"),
+            + ("DEG-001-d", "DEG-001-e", "DEG-006-d", "DEG-006-g", "RLV-002-f", "RLV-002-g", "RLV-002-h", "RLV-002-i", "RLV-005-c", "RLV-005-e", "LIF-008-c", "SEQ-004-d"),
         ),
         Fault(
             "commitments-never-expire",
@@ -322,7 +323,7 @@ def _faults() -> dict[str, Fault]:
             "reads every SSP as granting every coordination function",
             ("TRU-007", "PKI-011", "PKI-012"),
             _station_iut(SspIgnoredStation, "ssp-ignored"),
-            ("TRU-007-a", "TRU-007-c", "TRU-007-d", "PKI-012-a", "PKI-012-b", "TRC-042-a", "TRC-042-b", "TRC-042-h"),
+            ("TRU-007-a", "TRU-007-c", "TRU-007-d", "PKI-012-a", "PKI-012-b", "TRC-042-a", "TRC-042-b", "TRC-042-h", "PKI-012-c", "TRU-007-e"),
         ),
         Fault(
             "psid-ignored",
@@ -337,14 +338,14 @@ def _faults() -> dict[str, Fault]:
             "compares sequence numbers as plain integers: 0 after 65535 is taken as older",
             ("SEQ-001",),
             _station_iut(SequenceWrapBugStation, "sequence-wrap-bug"),
-            ("SEQ-001-a", "SEQ-001-b", "SEQ-001-c", "SEQ-001-d"),
+            ("SEQ-001-a", "SEQ-001-b", "SEQ-001-c", "SEQ-001-d", "SEQ-001-g", "SEQ-001-h"),
         ),
         Fault(
             "certificate-validity-ignored",
             "checks the chain but not that the ticket is valid at the generation time",
             ("TRU-003", "PKI-024"),
             _TimelessChainIut,
-            ("TRU-003-a", "TRU-003-b"),
+            ("TRU-003-a", "TRU-003-b", "RPL-001-f"),
         ),
         Fault(
             "beacon-sequence-stuck",

@@ -383,7 +383,12 @@ def pinning_family(env: Environment) -> Iterator[Case]:
             "SEQ-001",
             ("SEQ-003",),
             f"beacon sequence {first} then {second} ({(second - first) % 65536} ahead in 16-bit serial order): {verdict.split()[-1]}",
-            [rx(env.beacon(OPERATOR, t, first), t, f"beacon seq {first}", expect="ACCEPT OK"), rx(env.beacon(OPERATOR, t + 100 * MS, second), t + 100 * MS, f"beacon seq {second}", expect=verdict)],
+            [
+                rx(env.beacon(OPERATOR, t, first), t, f"beacon seq {first}", expect="ACCEPT OK"),
+                rx(env.beacon(OPERATOR, t + 100 * MS, second), t + 100 * MS, f"beacon seq {second}", expect=verdict),
+                query("neighbors", t + 100 * MS, "the belief is the newer beacon's", expect=f"neighbors: 1002 seq {second if verdict.endswith('OK') else first} limited"),
+            ],
+            BQ,
         )
 
     # -- RPL-004 / RPL-003: the replay memory's bounds -----------------------------------------
