@@ -448,6 +448,52 @@ def pinning_family(env: Environment) -> Iterator[Case]:
         two,
     )
     yield case(
+        "RPL-004",
+        ("RPL-003",),
+        "an evicted sender's floor outlives a purge inside the window: its unseen frame at the floor is still refused 700 ms later",
+        [
+            rx(env.beacon(OPERATOR, t, 1), t, "1002 seq 1", expect="ACCEPT OK"),
+            rx(env.beacon(PEER, t + 10 * MS, 1), t + 10 * MS, "1003 seq 1", expect="ACCEPT OK"),
+            rx(env.beacon(PEER2, t + 20 * MS, 1, signer="certificate"), t + 20 * MS, "1004 seq 1: 1002 is evicted", expect="ACCEPT OK"),
+            rx(env.beacon(PEER, t + 600 * MS, 2), t + 600 * MS, "1003 seq 2, 600 ms later (the memory is purged)", expect="ACCEPT OK"),
+            rx(env.beacon(OPERATOR, t, 5), t + 700 * MS, "1002 seq 5, generated at T0 (unseen, at the floor)", expect="REJECT REPLAYED_SPDU"),
+        ],
+        B,
+        two,
+    )
+    # a shrink that the window alone brings back to the bound raises no floor
+    yield case(
+        "RPL-004",
+        ("RPL-003",),
+        "with 4 keys per sender, a fifth key when one of them is older than the window drops that one only: no floor, an unseen frame is not a replay",
+        [
+            rx(env.beacon(OPERATOR, t, 1, validityMs=5000), t, "1002 seq 1 at T0", expect="ACCEPT OK"),
+            rx(env.beacon(OPERATOR, t + 1900 * MS, 2), t + 1900 * MS, "seq 2 at +1.9 s (the memory is purged: seq 1 is kept)", expect="ACCEPT OK"),
+            rx(env.beacon(OPERATOR, t + 1950 * MS, 3), t + 1950 * MS, "seq 3", expect="ACCEPT OK"),
+            rx(env.beacon(OPERATOR, t + 1990 * MS, 4), t + 1990 * MS, "seq 4", expect="ACCEPT OK"),
+            rx(env.beacon(OPERATOR, t + 2050 * MS, 5), t + 2050 * MS, "seq 5 at +2.05 s: seq 1 is out of the window", expect="ACCEPT OK"),
+            rx(env.beacon(OPERATOR, t + 1900 * MS, 9), t + 2060 * MS, "seq 9 generated at +1.9 s (unseen)", expect="ACCEPT OUT_OF_ORDER_BEACON"),
+        ],
+        B,
+        per4,
+    )
+    yield case(
+        "SEQ-004",
+        ("RPL-004",),
+        "with memory for 2 senders (4 sequence entries), a fifth entry evicts the least recently heard one, not the newest",
+        [
+            rx(env.beacon(OPERATOR, t, 9), t, "1002 beacon seq 9", expect="ACCEPT OK"),
+            rx(env.beacon(PEER, t + 10 * MS, 9), t + 10 * MS, "1003 beacon seq 9", expect="ACCEPT OK"),
+            rx(P(t + 20 * MS, 1), t + 20 * MS, "1002 PROPOSE seq 1", expect="ACCEPT OK"),
+            rx(env.coordination("propose", PEER, t + 30 * MS, 1, participants=(PEER, IUT_ID), txid=9), t + 30 * MS, "1003 PROPOSE seq 1", expect="ACCEPT OK"),
+            rx(env.beacon(PEER2, t + 40 * MS, 9, signer="certificate"), t + 40 * MS, "1004 beacon seq 9: the fifth entry", expect="ACCEPT OK"),
+            rx(env.beacon(OPERATOR, t + 50 * MS, 3), t + 50 * MS, "1002 beacon seq 3: its entry was evicted, so it starts afresh", expect="ACCEPT OK"),
+            rx(env.beacon(PEER2, t + 60 * MS, 3), t + 60 * MS, "1004 beacon seq 3: still remembered", expect="ACCEPT OUT_OF_ORDER_BEACON"),
+        ],
+        RX_ALL,
+        two,
+    )
+    yield case(
         "SEQ-004",
         ("RPL-004",),
         "with memory for 2 senders, sequence memory holds both classes of both: an older beacon of the first is still OUT_OF_ORDER_BEACON",
@@ -508,7 +554,7 @@ def pinning_family(env: Environment) -> Iterator[Case]:
             rx(A(t + 10 * MS, 2, 7), t + 10 * MS, "ABORT txid 7 by its initiator", expect="ACCEPT OK"),
             rx(P(t + 20 * MS, 3, txid=8), t + 20 * MS, "PROPOSE txid 8", expect="ACCEPT OK"),
             query("transactions", t + 20 * MS, expect="transactions: 1002/8 proposed"),
-            tick(t + 30 * MS, "the timers afterwards", expect="expired: none"),
+            tick(t + 1100 * MS, "past both proposals' timeouts: only the one held expires", expect="expired: transaction 1002/8"),
         ],
         QT + ("timers",),
         {"max_transactions": 1},
