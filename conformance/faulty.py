@@ -267,7 +267,7 @@ def _faults() -> dict[str, Fault]:
             # RPL-001-c, -d: the replayed PROPOSE / COMMIT is still rejected, by the
             # lifecycle (NON-STRICT); RPL-002-b likewise by the signature
             ("RPL-001-a", "RPL-001-b", "RPL-001-e", "RPL-002-c", "RPL-004-a", "TRC-042-c", "TRC-042-d", "TRC-042-g", "TRC-042-h", "WSM-008-c")
-            + ("RPL-004-b", "RPL-004-c", "RPL-004-e"),
+            + ("RPL-004-b", "RPL-004-c", "RPL-004-e", "RPL-004-f"),
         ),
         Fault(
             "clock-tolerance-5s",
@@ -284,7 +284,7 @@ def _faults() -> dict[str, Fault]:
             # GEN-003-a, RCV-001-a: still rejected, for another reason (NON-STRICT)
             ("RLV-002-a", "RLV-002-b", "RLV-002-c", "RLV-002-d", "RLV-002-e", "RCV-010-a", "DEG-001-a", "SEQ-004-a")
             # the boundary cases of the maximum ages and the deadline (conformance/cases/pinning.py)
-            + ("DEG-001-d", "DEG-001-e", "DEG-006-d", "DEG-006-g", "RLV-002-f", "RLV-002-g", "RLV-002-h", "RLV-002-i", "RLV-005-c", "RLV-005-e", "LIF-008-c", "SEQ-004-d"),
+            + ("DEG-001-d", "DEG-001-e", "DEG-006-d", "DEG-006-g", "RLV-002-f", "RLV-002-g", "RLV-002-h", "RLV-002-i", "RLV-005-c", "RLV-005-e", "LIF-008-c", "SEQ-004-d", "RPL-004-g"),
         ),
         Fault(
             "commitments-never-expire",
