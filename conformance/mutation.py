@@ -78,7 +78,7 @@ SCOPE: dict[str, tuple[str, ...]] = {
     # the defaults are not the IUT's to use: every configure request carries
     # every parameter [IUT-012] (the runner's, from the unmutated defaults);
     # what the IUT computes from them (__post_init__, max_age_us) is mutated
-    "v2vproto.station.config": ("<module>",),
+    "v2vproto.station.config": ("<module>", "StationConfig.max_age_us"),
     "v2vproto.station.degrade": (),
     "v2vproto.station.lifecycle": (),
     "v2vproto.station.neighbors": ("usable", "NeighborEntry.age", "NeighborEntry.intent", "NeighborEntry.degraded", "NeighborTable.next_deadline"),
@@ -86,9 +86,11 @@ SCOPE: dict[str, tuple[str, ...]] = {
     "v2vproto.station.replay": (),
     "v2vproto.station.sequence": (),
     "v2vproto.station.transactions": ("TransactionInfo.authoritative",),
-    "v2vproto.security.envelope": (),
+    # describe() is for `v2v decode`; the certificate memo is a parse cache
+    "v2vproto.security.envelope": ("*.describe", "_remember_certificate"),
     "v2vproto.security.certificates": ("issue_certificate", "group_permissions", "*.to_json", "*.summary", "*.describe"),
-    "v2vproto.security.trust": ("TrustStore.from_directory", "TrustStore.from_pki", "*load*"),
+    # verify_frame is `v2v verify`'s (the station authenticates in its own pipeline)
+    "v2vproto.security.trust": ("TrustStore.from_directory", "TrustStore.from_pki", "*load*", "TrustStore.verify_frame"),
     "v2vproto.security.ssp": ("make_ssp", "make_ssp_range"),
     "conformance.iut": ("serve_stdio", "serve_tcp", "_serve", "ReferenceIut.op_hello"),
 }
@@ -152,7 +154,8 @@ class Mutant:
     path: str  # repository-relative, for reports
     operator: str
     occurrence: int
-    #: which of this operator's positions on the line (0 for the first)
+    #: which of this operator's positions on lines of this text in this
+    #: function (0 for the first)
     nth: int
     line: int
     end_line: int
@@ -328,12 +331,15 @@ def enumerate_mutants(modules: Sequence[str] | None = None, operators: Sequence[
         lines = source.splitlines()
         strings = _string_spans(source)
         for name, positions in _positions(source, ops).items():
-            on_line: dict[int, int] = defaultdict(int)
+            # nth counts the operator's positions on lines of the same text in
+            # the same function: stable under unrelated edits, unique per mutant
+            on_line: dict[tuple[str, str], int] = defaultdict(int)
             for occ, (start, end) in enumerate(positions):
                 line = start[0]
-                nth = on_line[line]
-                on_line[line] += 1
                 text = lines[line - 1]
+                slot = (_FunctionMap.function_at(fmap, line)[0], text.strip())
+                nth = on_line[slot]
+                on_line[slot] += 1
                 if line in skip or "pragma: no mutate" in text or text.lstrip().startswith(("#", "@")):
                     continue  # a decorator's arguments (dataclass slots, frozen) are no decision
                 # parso columns count characters, ast's UTF-8 octets: equal on ASCII lines

@@ -140,6 +140,14 @@ def pinning_family(env: Environment) -> Iterator[Case]:
             f"a header expiryTime of generation + 100 ms, received at generation + {_ms(at)}: {verdict}",
             [rx(signed(t + 100 * MS), t + at, f"received {_ms(at)} after generation", expect=verdict)],
         )
+    for window, verdict in ((0, "REJECT EXPIRY_TIME_BEFORE_GENERATION_TIME"), (1, "ACCEPT OK")):
+        yield case(
+            "RLV-004",
+            ("MSG-031",),
+            f"a PROPOSE whose window ends {window} ms after its generation time: {verdict} (notAfter must be after generationTime)",
+            [rx(env.coordination("propose", OPERATOR, t, 1, not_before=t, validity_ms=window), t, f"validity [T0, T0 + {window} ms], received at once", expect=verdict)],
+            RX_ALL,
+        )
     yield case("RLV-004", ("SEC-005",), "a header expiryTime 1 µs after generationTime is valid: ACCEPT", [rx(signed(t + US), t, "expiryTime = generationTime + 1 µs, received at once", expect="ACCEPT OK")])
 
     # -- DEG-002, DEG-004, DEG-005: each bound at and past it, each cause alone -----------
