@@ -16,13 +16,16 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from v2vproto.codec import CodecError
 from v2vproto.reasons import Reason
-from v2vproto.security import Credential, TrustStore, sign_data
+from v2vproto.security import Certificate, Credential, TrustStore, sign_data
 from v2vproto.security import _oer
 from v2vproto.security.crypto import hashed_id8
-from v2vproto.security.envelope import verify_signature
+from v2vproto.security.envelope import EnvelopeError, Location, SignatureValue, SignedFrame, verify_signature
+from v2vproto.security.errors import SecurityError
 from v2vproto.security.ssp import ALL_FUNCTIONS, make_ssp
-from v2vproto.station import ReferenceStation, Role
+from v2vproto.station import ReferenceStation, Role, SendScheduler
+from v2vproto.station.hazard import HazardTable
 from v2vproto.station.replay import ReplayCache
 from v2vproto.station.sequence import SequenceTracker
 from v2vproto.station.station import _Reject
@@ -240,6 +243,96 @@ class _TimelessChainIut(ReferenceIut):
         return _TimelessChainStore()
 
 
+def _lenient_certificate(coer: bytes, value: dict[str, Any]) -> Any:
+    """A certificate from asn1tools' (tolerant) decode of ``coer``."""
+    start = 3 + (9 if value["issuer"][0] == "sha256AndDigest" else 2)
+    _, tbs_len = _oer.decode_prefix("ToBeSignedCertificate", coer[start:])
+    sig = dict(value["signature"][1])
+    form, r = sig["rSig"]
+    sig["rSig"] = ("x-only", r["x"] if form == "uncompressedP256" else r)  # r is the x value
+    value = {**value, "signature": (value["signature"][0], sig)}
+    return Certificate.build(coer, value, coer[start : start + tbs_len])
+
+
+def _lenient_parse(frame: bytes) -> SignedFrame:
+    """FAULT: asn1tools' tolerant OER decoder judges the frame and its
+    certificates, so non-canonical encodings pass [SEC-001], [PKI-004] (what
+    the reference did off its fast path before issue 14)."""
+    try:
+        value, used = _oer.decode_prefix("Ieee1609Dot2Data", frame)
+        if used != len(frame) or value["protocolVersion"] != 3 or value["content"][0] != "signedData":
+            raise EnvelopeError(Reason.INVALID_INPUT, "not a signed frame of the profile", "SEC-002")
+        sd = value["content"][1]
+        if sd["hashId"] != "sha256" or sd["signature"][0] != "ecdsaNistP256Signature":
+            raise EnvelopeError(Reason.UNSUPPORTED_CONTENT_TYPE, "not sha256 / ecdsaNistP256Signature", "SEC-004")
+        _, tbs_len = _oer.decode_prefix("ToBeSignedData", frame[3:])
+        data = sd["tbsData"]["payload"].get("data")
+        if data is None or data["content"][0] != "unsecuredData":
+            raise EnvelopeError(Reason.UNSUPPORTED_CONTENT_TYPE, "payload carries no data", "SEC-002")
+        header = sd["tbsData"]["headerInfo"]
+        kind, signer = sd["signer"]
+        certs: list[Any] = []
+        if kind == "certificate":
+            quantity_at = 3 + tbs_len + 1  # after the signer tag: <length octet> <count>
+            pos = quantity_at + 1 + frame[quantity_at]
+            for cert_value in signer:
+                _, n = _oer.decode_prefix("Certificate", frame[pos:])
+                certs.append(_lenient_certificate(frame[pos : pos + n], cert_value))
+                pos += n
+    except SecurityError:
+        raise
+    except (CodecError, KeyError, IndexError) as exc:
+        raise EnvelopeError(Reason.INVALID_INPUT, f"does not decode: {exc}", "SEC-002") from None
+    rsig, s = sd["signature"][1]["rSig"], sd["signature"][1]["sSig"]
+    r = rsig[1]["x"] if rsig[0] == "uncompressedP256" else rsig[1]
+    loc = header.get("generationLocation")
+    return SignedFrame(
+        frame,
+        frame[3 : 3 + tbs_len],
+        bytes(data["content"][1]),
+        header["psid"],
+        header.get("generationTime"),
+        header.get("expiryTime"),
+        None if loc is None else Location(loc["latitude"], loc["longitude"], loc["elevation"]),
+        kind,
+        certs[0].hashed_id8 if certs else (bytes(signer) if kind == "digest" else None),
+        certs[0].coer if certs else None,
+        SignatureValue(bytes(r), bytes(s), rsig[0]),
+        tuple(c.coer for c in certs[1:]),
+        tuple(certs),
+    )
+
+
+class LenientCoerStation(ReferenceStation):
+    def _parse_envelope(self, frame: bytes) -> Any:
+        return _lenient_parse(frame)
+
+
+class _StaleRelayHazards(HazardTable):
+    def superseded(self, held: Any, origin_time: int) -> str | None:
+        return None  # FAULT: duplicates and older revisions are taken [HAZ-009], [HAZ-010]
+
+    def origin_too_old(self, origin_time: int, now: int) -> bool:
+        return False  # FAULT: an origin of any age is taken [HAZ-008]
+
+
+class StaleRelayStation(ReferenceStation):
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._hazards = _StaleRelayHazards()
+
+
+class _UncheckedOriginHazards(HazardTable):
+    def origin_permitted(self, ssp: bytes | None, function: str) -> bool:
+        return True  # FAULT: the originator's SSP is not read [HAZ-006]
+
+
+class UncheckedOriginStation(ReferenceStation):
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._hazards = _UncheckedOriginHazards()
+
+
 # -- transmit side ------------------------------------------------------------------
 
 
@@ -255,6 +348,62 @@ class AlwaysDigestStation(ReferenceStation):
     def _sign(self, payload: bytes, now: int, cred: Credential) -> bytes:
         # FAULT: never includes the full certificate [TX-005], [SEC-022]
         return sign_data(payload, credential=cred, generation_time=now, psid=self.config.psid, signer="digest")
+
+
+#: the canonical-form cases a lenient decoder ACCEPTs (SEC-001-f, neither data
+#: nor extDataHash, it still rejects, for another reason: NON-STRICT)
+LENIENT_FAILURES = (
+    *(f"SEC-001-{x}" for x in "abcde"),
+    "SEC-002-f",
+    "SEC-006-a",
+    "SEC-012-a",
+    "SEC-012-b",
+    *(f"PKI-004-{x}" for x in "abcdef"),
+)
+
+
+# -- congestion (spec/congestion.md) --------------------------------------------------
+
+
+class _OneQueueScheduler(SendScheduler):
+    """FAULT: one queue, no classes: every frame is a routine beacon's [CNG-001], [CNG-030]."""
+
+    def enqueue(self, frame: bytes, now: int, **kw: Any) -> int:
+        return super().enqueue(frame, now, priority=5)
+
+    def admit_beacon(self, now: int, priority: int = 5) -> None:
+        super().admit_beacon(now, 5)
+
+
+class _FixedRateScheduler(SendScheduler):
+    def admit_beacon(self, now: int, priority: int = 5) -> None:
+        return None  # FAULT: the beacon interval never adapts to the load [CNG-020]
+
+
+class _LateScheduler(SendScheduler):
+    def transmit(self, now: int) -> list[bytes]:
+        for q in self._queue:
+            q.latest = 1 << 62  # FAULT: a queued frame never lapses: sent however late [CNG-032]
+        return super().transmit(now)
+
+
+def _scheduler_iut(cls: type[SendScheduler], name: str) -> type[ReferenceIut]:
+    class _Iut(ReferenceIut):
+        implementation = {"name": f"faulty IUT: {name}", "version": "0"}
+
+        def make_scheduler(self) -> Any:
+            return cls()
+
+    _Iut.__name__ = f"FaultyIut_{name.replace('-', '_')}"
+    return _Iut
+
+
+class _TenHzExpiryIut(ReferenceIut):
+    implementation = {"name": "faulty IUT: neighbor-expiry-10hz", "version": "0"}
+
+    def station_config(self, parameters: dict[str, Any]) -> Any:
+        # FAULT: neighbours expire after 500 ms, as if every sender beaconed at 10 Hz [CNG-040]
+        return dataclasses.replace(super().station_config(parameters), neighbor_expiry_ms=500)
 
 
 def _faults() -> dict[str, Fault]:
@@ -282,7 +431,7 @@ def _faults() -> dict[str, Fault]:
             ("RLV-002", "DEG-001"),
             _StaleAsFreshIut,
             # GEN-003-a, RCV-001-a: still rejected, for another reason (NON-STRICT)
-            ("RLV-002-a", "RLV-002-b", "RLV-002-c", "RLV-002-d", "RLV-002-e", "RCV-010-a", "DEG-001-a", "SEQ-004-a")
+            ("RLV-002-a", "RLV-002-b", "RLV-002-c", "RLV-002-d", "RLV-002-e", "RCV-010-a", "DEG-001-a", "SEQ-004-a", "HAZ-011-b")
             # the boundary cases of the maximum ages and the deadline (conformance/cases/pinning.py)
             + ("DEG-001-d", "DEG-001-e", "DEG-006-d", "DEG-006-g", "RLV-002-f", "RLV-002-g", "RLV-002-h", "RLV-002-i", "RLV-005-c", "RLV-005-e", "LIF-008-c", "SEQ-004-d", "RPL-004-g"),
         ),
@@ -316,14 +465,16 @@ def _faults() -> dict[str, Fault]:
             # preamble is accepted (INCONCLUSIVE)
             ("TRU-005-a", "TRU-005-b", "TRU-005-c", "TRU-005-d", "DEG-007-a", "PKI-023-a", "PKI-002-a")
             # the scenario traces' forged spoofs, tampered and refreshed replays
-            + ("TRC-042-a", "TRC-042-b", "TRC-042-c", "TRC-042-d", "TRC-042-g", "TRC-042-h"),
+            + ("TRC-042-a", "TRC-042-b", "TRC-042-c", "TRC-042-d", "TRC-042-g", "TRC-042-h")
+            # a relayed hazard's forged origin [HAZ-005]
+            + ("HAZ-005-a",),
         ),
         Fault(
             "ssp-ignored",
             "reads every SSP as granting every coordination function",
             ("TRU-007", "PKI-011", "PKI-012"),
             _station_iut(SspIgnoredStation, "ssp-ignored"),
-            ("TRU-007-a", "TRU-007-c", "TRU-007-d", "PKI-012-a", "PKI-012-b", "TRC-042-a", "TRC-042-b", "TRC-042-h", "PKI-012-c", "TRU-007-e"),
+            ("TRU-007-a", "TRU-007-c", "TRU-007-d", "PKI-012-a", "PKI-012-b", "TRC-042-a", "TRC-042-b", "TRC-042-h", "HAZ-004-a", "PKI-012-c", "TRU-007-e"),
         ),
         Fault(
             "psid-ignored",
@@ -332,6 +483,13 @@ def _faults() -> dict[str, Fault]:
             _station_iut(PsidIgnoredStation, "psid-ignored"),
             # SEC-030-c: the forged frame is still rejected, by the signature (NON-STRICT)
             ("TRU-004-a", "SEC-032-a"),
+        ),
+        Fault(
+            "lenient-coer",
+            "judges frames and certificates with asn1tools' tolerant OER decoder: non-canonical encodings pass",
+            ("SEC-001", "PKI-004"),
+            _station_iut(LenientCoerStation, "lenient-coer"),
+            LENIENT_FAILURES,
         ),
         Fault(
             "sequence-wrap-bug",
@@ -348,6 +506,20 @@ def _faults() -> dict[str, Fault]:
             ("TRU-003-a", "TRU-003-b", "RPL-001-f"),
         ),
         Fault(
+            "accepts-stale-relays",
+            "takes relayed hazards whatever their age, and duplicates and older revisions of known hazards",
+            ("HAZ-008", "HAZ-009", "HAZ-010"),
+            _station_iut(StaleRelayStation, "accepts-stale-relays"),
+            ("HAZ-009-a", "HAZ-009-b", "HAZ-010-a", "HAZ-010-b", "HAZ-008-a", "CTX-004-a"),
+        ),
+        Fault(
+            "relay-origin-unchecked",
+            "takes a relayed hazard whose originator's ticket does not permit declaring it",
+            ("HAZ-006", "HAZ-002"),
+            _station_iut(UncheckedOriginStation, "relay-origin-unchecked"),
+            ("HAZ-006-a",),
+        ),
+        Fault(
             "beacon-sequence-stuck",
             "sends every beacon with the same sequence number",
             ("TX-002", "MSG-012"),
@@ -361,6 +533,35 @@ def _faults() -> dict[str, Fault]:
             _station_iut(AlwaysDigestStation, "always-digest"),
             # TX-001-a, TX-007-b, TX-007-d: a preamble beacon or proposal fails (INCONCLUSIVE)
             ("TX-003-a", "TX-002-a", "TX-005-a", "TX-001-b", "TX-004-a", "TX-006-a", "TX-007-a"),
+        ),
+        Fault(
+            "no-prioritisation",
+            "one send queue without classes: first in, first out, every frame under the beacon class's budget",
+            ("CNG-001", "CNG-002", "CNG-030", "CNG-033"),
+            _scheduler_iut(_OneQueueScheduler, "no-prioritisation"),
+            ("CNG-030-a", "CNG-030-b", "CNG-031-a", "CNG-012-a", "CNG-002-a", "CNG-033-a"),
+        ),
+        Fault(
+            "beacons-never-adapted",
+            "beacons at the configured rate whatever the channel load",
+            ("CNG-020",),
+            _scheduler_iut(_FixedRateScheduler, "beacons-never-adapted"),
+            ("CNG-020-a", "CNG-020-b"),
+        ),
+        Fault(
+            "late-sends",
+            "sends queued frames however long they waited, past their queue delay",
+            ("CNG-032", "CNG-022"),
+            _scheduler_iut(_LateScheduler, "late-sends"),
+            ("CNG-032-a", "CNG-022-a"),
+        ),
+        Fault(
+            "neighbor-expiry-10hz",
+            "expires a neighbour after 500 ms of silence, as if every sender beaconed at 10 Hz",
+            ("CNG-040", "BEL-002"),
+            _TenHzExpiryIut,
+            # BEL-002-b..d (pinning.py): the neighbour expiry at and around its bound
+            ("CNG-040-a", "BEL-002-a", "BEL-002-b", "BEL-002-c", "BEL-002-d"),
         ),
     ]
     return {f.name: f for f in items}

@@ -18,18 +18,27 @@ from typing import Any
 
 from ..model import Case, Step
 from .env import IUT_ID, PEER2, _pem, environment
+from .congestion import CONGESTION_CHECKS, congestion_family
 from .families import FAMILIES
-from .pinning import coverage_family, pinning_family
-from .wsmp import wsmp_family
+from . import canonical  # noqa: F401,E402  (registers the "canonical" family)
+from .txchecks import TX_CHECKS, check_trigger
+
+FAMILIES["congestion"] = congestion_family  # spec/congestion.md
+TX_CHECKS.update(CONGESTION_CHECKS)
+from .hazard import hazard_family  # noqa: E402
+from .scenario_families import family_cases  # noqa: E402
+from .pinning import coverage_family, pinning_family  # noqa: E402
+from .wsmp import wsmp_family  # noqa: E402
 
 FAMILIES["pinning"] = pinning_family
 FAMILIES["coverage"] = coverage_family
 FAMILIES["wsmp"] = wsmp_family
-from .txchecks import check_trigger
 
 __all__ = ["FAMILIES", "catalog", "configure_for", "configure_for_receiver", "coverage", "oracle_answers", "tx_checker"]
 
 tx_checker = check_trigger
+FAMILIES.setdefault("hazard", hazard_family)  # relayed hazards, spec/hazards.md
+FAMILIES.setdefault("scenario-families", family_cases)  # spec/traces.md, scenario families
 
 
 def configure_for(case: Case) -> dict[str, Any]:

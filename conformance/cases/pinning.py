@@ -689,7 +689,7 @@ def coverage_family(env: Environment) -> Iterator[Case]:
     t = T0
     ids = _ids()
     BQ = ("rx.beacon", "query.neighbors")
-    ids.next.update({"ENC-001": "a", "ENC-006": "a", "GEN-001": "a", "PKI-001": "a", "PKI-002": "a", "SEC-012": "a", "SEC-013": "a", "SEC-014": "a", "TIM-003": "a"})
+    ids.next.update({"ENC-001": "a", "ENC-006": "a", "GEN-001": "a", "PKI-001": "a", "PKI-002": "a", "SEC-012": "c", "SEC-013": "a", "SEC-014": "a", "TIM-003": "a"})
     B = ("rx.beacon",)
 
     def case(rule: str, rules: tuple[str, ...], description: str, steps: list[Step], requires: tuple[str, ...] = B) -> Case:
@@ -710,12 +710,14 @@ def coverage_family(env: Environment) -> Iterator[Case]:
 
     state = _own_state(env, t)
     bad = {**state, "stationId": "1001"}
+    misspelled = {k if k != "validityMs" else "validityMS": v for k, v in state.items()}
     yield case(
         "ENC-006",
-        ("IUT-017",),
-        "a trigger whose beacon state (JER) has a field of the wrong type is refused, naming it; the right one is emitted",
+        ("IUT-017", "ENC-020"),
+        "a trigger whose beacon state (JER) has a field of the wrong type, or a member the type does not define, is refused; the right one is emitted",
         [
             Step("trigger", {"time": t, "action": "beacon", "state": bad}, "test", "state.stationId as a string", expect="refused BAD_REQUEST"),
+            Step("trigger", {"time": t, "action": "beacon", "state": misspelled}, "test", "state.validityMS (misspelled)", expect="refused BAD_REQUEST"),
             trigger("beacon", t, "the same state, stationId an integer", ("count", "encoding", "identity"), expect="frames 1", state=state),
         ],
         ("tx.beacon",),
@@ -783,7 +785,7 @@ def coverage_family(env: Environment) -> Iterator[Case]:
     # length below 128 is not the canonical encoding (the case is SEC-002's:
     # the envelope does not parse)
     n = good[6]
-    ids.next["SEC-002"] = "f"
+    ids.next["SEC-002"] = "g"  # a..f: families.py and canonical.py
     yield case(
         "SEC-002",
         ("SEC-001",),

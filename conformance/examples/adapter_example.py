@@ -4,13 +4,19 @@
 It speaks the IUT adapter protocol (spec/iut-protocol.md, version 1.0) on
 standard input and output, one JSON object per line, and translates each
 request into calls on "the vendor's implementation".  Here that
-implementation is v2vproto's own reference station, standing in for a
-vendor's stack: replace the five marked calls (configure, receive, timers,
-queries, transmit) with calls into your own code.
+implementation is v2vproto's own reference station and send scheduler,
+standing in for a vendor's stack: replace the five marked calls (configure,
+receive, timers, queries, transmit) with calls into your own code.  Without
+a congestion-aware send queue, drop ``tx.congestion`` from the capabilities
+(its cases are then UNSUPPORTED) and the scheduler calls.
 
-Run the suite against it:
+Run the suite against it, from any directory (the module ships with the
+package; from a checkout's root the file path works too):
 
-    v2v conformance run --iut "python conformance/examples/adapter_example.py"
+    v2v conformance run --iut "python -m conformance.examples.adapter_example"
+
+To start your own, copy it: ``python -m conformance.examples.adapter_example
+--print-source > my_adapter.py``.
 
 Rules an adapter must keep (the spec has the details):
 
@@ -43,6 +49,7 @@ CAPABILITIES = [
     "tx.beacon",
     "tx.coordination",
     "rx.wsmp",
+    "tx.congestion",
 ]
 TX_STATES = {"PROPOSED": "proposed", "COMMITTED": "committed", "ABORTED": "aborted", "CLEARED": "cleared", "EXPIRED": "expired"}
 
@@ -58,6 +65,7 @@ class Adapter:
 
     def __init__(self) -> None:
         self.station: Any = None
+        self.scheduler: Any = None
 
     # ---- the vendor's implementation: configure ---------------------------
     def configure(self, req: dict[str, Any]) -> None:
@@ -81,6 +89,9 @@ class Adapter:
         except (TypeError, ValueError) as exc:  # parameters the station refuses (e.g. RPL-003)
             raise Refused("BAD_REQUEST", f"configure.parameters: {exc}") from None
         self.station = ReferenceStation(config, trust, Credential(cert, key))  # type: ignore[arg-type]
+        from v2vproto.station import SendScheduler
+
+        self.scheduler = SendScheduler()  # the send queue of tx.congestion (spec/congestion.md)
 
     def need(self) -> Any:
         if self.station is None:
@@ -96,7 +107,7 @@ class Adapter:
             self.configure(req)
             return {}
         if op == "reset":
-            self.station = None
+            self.station = self.scheduler = None
             return {}
         if op == "shutdown":
             return {}
@@ -150,11 +161,26 @@ class Adapter:
         from v2vproto import codec
         from v2vproto.station import LocalProtocolError
 
+        from v2vproto.station import message_priority
+
         station, now, action = self.need(), req["time"], req["action"]
+        sched = self.scheduler
         extra: dict[str, Any] = {}
+        if "cbr" in req:  # the channel busy ratio the radio measured [CNG-010]
+            try:
+                sched.observe_load(req["cbr"], now)
+            except ValueError as exc:
+                raise Refused("BAD_REQUEST", f"trigger.cbr: {exc}") from None
+        if action == "transmit":  # a transmission opportunity of the send queue [IUT-050]
+            before = len(sched.dropped)
+            sent = sched.transmit(now)
+            return {"frames": [base64.b64encode(f).decode("ascii") for f in sent], "dropped": len(sched.dropped) - before}
         try:
             if action == "beacon":
-                frame = station.build_beacon(codec.from_json("TacticalBeacon", json.dumps(req["state"])), now)
+                state = codec.from_json("TacticalBeacon", json.dumps(req["state"]))
+                sched.admit_beacon(now, message_priority("beacon", state))  # CNG-020
+                frame = station.build_beacon(state, now)
+                sched.beacon_sent(now)
             elif action == "propose":
                 params = codec.from_json("FunctionParameters", json.dumps(req["parameters"]))
                 res = req.get("resource")
@@ -174,6 +200,10 @@ class Adapter:
             raise Refused("BAD_REQUEST", f"{exc.reason.name}: {exc.detail}") from None
         except codec.CodecError as exc:  # a state or parameters not of their type (JER, ENC-006)
             raise Refused("BAD_REQUEST", f"trigger {action}: {exc}") from None
+        if req.get("queue"):  # to the send queue; a later 'transmit' sends it
+            sched.enqueue(frame, now)
+            return {"frames": [], "queued": 1, **extra}
+        sched.record_sent(frame, now)
         return {"frames": [base64.b64encode(frame).decode("ascii")], **extra}
 
 
@@ -202,4 +232,8 @@ def main() -> int:
 
 
 if __name__ == "__main__":
+    if sys.argv[1:] == ["--print-source"]:  # a copy to start your own adapter from
+        with open(__file__, encoding="utf-8") as fh:
+            sys.stdout.write(fh.read())
+        sys.exit(0)
     sys.exit(main())

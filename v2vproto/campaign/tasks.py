@@ -62,6 +62,20 @@ METRIC_COLUMNS: dict[str, tuple[str, ...]] = {
         "bad_accepts",
         "verdict_match_rate",
     ),
+    # context updates, the model alone (spec/traces.md CTX-012)
+    "context": (
+        "affected",
+        "strategic_full",
+        "never_strategic_only",
+        "never_with_v2v",
+        "awareness_strategic_s",
+        "awareness_v2v_s",
+        "awareness_combined_s",
+        "v2v_gain_s",
+        "stale_strategic_s",
+        "stale_with_v2v_s",
+        "relays_sent",
+    ),
     "conformance": (
         "cases",
         "passed",
@@ -74,8 +88,23 @@ METRIC_COLUMNS: dict[str, tuple[str, ...]] = {
     ),
 }
 
-#: Scenario families: one episode kind each, or ``mixed`` (all of them).
-SCENARIO_FAMILIES = ("hotspot", "crossing", "contingency", "mixed")
+#: The congestion task: each figure of spec/congestion.md's ablation for
+#: prioritisation off and on over the same seeded scenario, and the paired
+#: difference on - off (``d_``) [CNG-060]..[CNG-062].
+_CNG_DELTAS = ("prr", "prr_beacon", "prr_coord", "p95_beacon_ms", "p95_coord_ms", "miss_beacon", "miss_coord", "age_mean_ms", "age_p95_ms")
+
+
+def _congestion_columns() -> tuple[str, ...]:
+    from ..traces.congestion import ARM_FIGURES
+
+    return (*(f"{f}_{arm}" for arm in ("off", "on") for f in ARM_FIGURES), *(f"d_{f}" for f in _CNG_DELTAS))
+
+
+METRIC_COLUMNS["congestion"] = _congestion_columns()
+
+#: Scenario families: one episode kind each, or ``mixed`` (all of them); and
+#: the context-update family with its class (``context-C2``, spec/traces.md CTX-002).
+SCENARIO_FAMILIES = ("hotspot", "crossing", "contingency", "mixed", "context-C0", "context-C1", "context-C2", "context-C3")
 
 
 def metric_columns(task: str) -> tuple[str, ...]:
@@ -113,12 +142,16 @@ def trace_config(cell: Cell) -> Any:
     from .calibration import cell_link_model, link_fingerprint
 
     episodes = EPISODE_KINDS if cell.scenario == "mixed" else (cell.scenario,)
+    extra: dict[str, Any] = {}
+    if cell.scenario.startswith("context-"):  # CTX-001: no other episode
+        episodes, extra = (), {"family": "context-update", "context_class": cell.scenario.split("-", 1)[1]}
     scenario = ScenarioConfig(
         n_aircraft=cell.aircraft,
         density=cell.density,
         duration_s=cell.duration,
         seed=cell.seed,
         episodes=episodes,
+        **extra,
     )
     link = cell_link_model(cell.link, cell.impairment)
     here = link_fingerprint(link)
@@ -139,6 +172,10 @@ def run_cell(cell: Cell) -> dict[str, Scalar]:
         return _replay(cell)
     if cell.task == "conformance":
         return _conformance(cell)
+    if cell.task == "congestion":
+        return _congestion(cell)
+    if cell.task == "context":
+        return _context(cell)
     raise ValueError(f"unknown task {cell.task!r}")
 
 
@@ -207,6 +244,63 @@ def replay_metrics(result: Any, *, transmitted: int) -> dict[str, Scalar]:
         "faults_injected": faults,
         "bad_accepts": result.bad_accepts,
         "verdict_match_rate": sum(result.expected_match.values()) / expected_total if expected_total else None,
+    }
+
+
+# -- congestion ----------------------------------------------------------------
+
+#: receivers per congestion run (the nearest to the centre): more coordination samples
+CONGESTION_RECEIVERS = 8
+
+
+def _congestion(cell: Cell) -> dict[str, Scalar]:
+    """Prioritisation off and on over the same cell (same scenario, seed and
+    link streams): the paired arms of spec/congestion.md's ablation."""
+    from dataclasses import replace
+
+    from ..traces.congestion import ARM_FIGURES, OfferedLoad, measure_trace
+
+    base = trace_config(cell)
+    # episodes every 12 s (the shortest period) for more coordination traffic
+    scenario = replace(base.scenario, episode_period_s=12.0)
+    out: dict[str, Scalar] = {}
+    arms = {}
+    for arm, on in (("off", False), ("on", True)):
+        load = OfferedLoad(priority_queueing=on, beacon_adaptation=on)
+        config = replace(base, scenario=scenario, congestion=load, receivers=min(CONGESTION_RECEIVERS, cell.aircraft))
+        arms[arm] = measure_trace(config)
+        for f in ARM_FIGURES:
+            out[f"{f}_{arm}"] = arms[arm][f]
+    for f in _CNG_DELTAS:
+        a, b = arms["off"][f], arms["on"][f]
+        out[f"d_{f}"] = None if a is None or b is None else b - a
+    return out
+
+
+# -- context -----------------------------------------------------------------
+
+
+def _context(cell: Cell) -> dict[str, Scalar]:
+    """The context model of a ``context-Cn`` cell, without frames [CTX-012]."""
+    from ..traces.context import context_stats_from_truth, simulate_context
+
+    if not cell.scenario.startswith("context-"):
+        raise ValueError(f"task 'context' needs a context-C0..C3 scenario, got {cell.scenario!r}")
+    config = trace_config(cell)
+    truth = simulate_context(config.scenario, config.link)
+    f = context_stats_from_truth(truth).figures()
+    return {
+        "affected": f["affected"],
+        "strategic_full": f["strategicFull"],
+        "never_strategic_only": f["neverInformedStrategicOnly"],
+        "never_with_v2v": f["neverInformedWithV2v"],
+        "awareness_strategic_s": f["awarenessStrategicMeanS"],
+        "awareness_v2v_s": f["awarenessV2vMeanS"],
+        "awareness_combined_s": f["awarenessCombinedMeanS"],
+        "v2v_gain_s": f["v2vGainMeanS"],
+        "stale_strategic_s": f["staleWindowStrategicMeanS"],
+        "stale_with_v2v_s": f["staleWindowWithV2vMeanS"],
+        "relays_sent": truth["relaysSent"],
     }
 
 

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ._common import CliError, ExitCode, emit_json, err, out, progress_bar
+from ._common import CliError, ExitCode, emit_json, err, input_path, out, progress_bar
 
 HELP = "run parameter sweeps (campaigns) and report them with confidence intervals"
 
@@ -16,9 +16,11 @@ DESCRIPTION = """\
 A campaign is a TOML file naming a grid (scenario families x densities x
 impairment classes x fault mixes x authentication on/off x seeds) and the task
 run on each of its cells: 'replay' (generate a trace for the cell and replay
-it through the reference station) or 'conformance' (run the conformance suite
-against an IUT command).  See spec/campaigns.md, and `v2v campaign example`
-for ready-made files.
+it through the reference station), 'conformance' (run the conformance suite
+against an IUT command) or 'congestion' (generate the cell's scenario with
+congestion-aware prioritisation off and on, spec/congestion.md, and give both
+arms' figures and their paired differences d_*).  See spec/campaigns.md, and
+`v2v campaign example` for ready-made files.
 
   run     run the cells not yet in the results table, appending one CSV row
           per run as it finishes [CMP-003]; run it again to resume after an
@@ -57,7 +59,11 @@ examples:
   v2v campaign report my.csv --compare fault:none:spoof --compare auth:true:false
 
 Paired comparisons match runs on the seed and every other factor and report
-the mean of the differences B - A with its t interval.  Unasked, the report
+the mean of the differences B - A with its t interval.  Tables and plots
+share one aggregation whose replicates are the seeds: a plot's point that
+pools other factors (authentication on and off, say) averages each seed's
+runs over them first, never counting them as independent runs [CMP-007].
+The results table can come from standard input (-).  Unasked, the report
 compares authentication on versus off and the lowest impairment class with
 each other one, when the table has them.
 """
@@ -111,7 +117,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         epilog=REPORT_EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    rep.add_argument("results", help="results table (CSV) written by v2v campaign run")
+    rep.add_argument("results", help="results table (CSV) written by v2v campaign run, or - for standard input")
     rep.add_argument("--json", action="store_true", help="machine-readable output")
     rep.add_argument("-o", "--output", metavar="DIR", help="write PNG plots into DIR")
     rep.add_argument("--force", action="store_true", help="overwrite existing plots in DIR")
@@ -337,9 +343,10 @@ def run_report(args: argparse.Namespace) -> int:
     if not 0 < args.confidence < 1:
         raise CliError(f"--confidence must be between 0 and 1, got {args.confidence}")
     try:
-        header, rows = read_results(args.results)
+        with input_path(args.results, "results table") as path:
+            header, rows = read_results(path)
     except ResultsError as exc:
-        raise CliError(str(exc)) from None
+        raise CliError(str(exc).replace(path, args.results) if args.results == "-" else str(exc)) from None
     ok = [r for r in rows if r["status"] == "ok"]
     failed = [r for r in rows if r["status"] != "ok"]
     cache: dict[Any, Any] = {}
@@ -449,17 +456,30 @@ def _fmt_est(e: Any) -> str:
 
 
 def _print_cells(cells: list[dict[str, Any]], varying: list[str], metrics: list[str], confidence: float) -> None:
+    from rich import box
     from rich.table import Table
 
-    t = Table(title=f"per-cell means ± {confidence:.0%} t-interval half-width", title_justify="left")
+    # Readable at 80 columns: no vertical rules, a header word per line (the
+    # column names of the table and the JSON, split at "_", never cut), the
+    # interval under its mean, rows told apart by shading.
+    t = Table(
+        title=f"per-cell means ± {confidence:.0%} t-interval half-width", title_justify="left",
+        box=box.SIMPLE_HEAD, row_styles=["", "dim"], pad_edge=False, show_edge=False, padding=(0, 1), collapse_padding=True,
+    )
     for f in varying:
-        t.add_column(f)
-    t.add_column("runs", justify="right")
+        t.add_column(_header(f), no_wrap=True)
+    t.add_column("runs", justify="right", no_wrap=True)
     for m in metrics:
-        t.add_column(m, justify="right")
+        t.add_column(_header(m), justify="right", no_wrap=True)
     for c in cells:
-        t.add_row(*[_level(c[f]) for f in varying], str(c["runs"]), *[_fmt_est(c["metrics"][m]) for m in metrics])
+        t.add_row(*[_level(c[f]) for f in varying], str(c["runs"]), *[_fmt_est(c["metrics"][m]).replace(" ", "\n", 1) for m in metrics])
     out.print(t)
+
+
+def _header(name: str) -> str:
+    """A column name on as many lines as it has words (``deadline_miss_rate``
+    is three short lines): narrow columns, and the name whole."""
+    return name.replace("_", "\n")
 
 
 def _level(v: Any) -> str:
@@ -471,25 +491,26 @@ def _level(v: Any) -> str:
 
 
 def _print_comparisons(compared: list[Any], confidence: float, *, strata: bool) -> None:
+    from rich import box
     from rich.table import Table
 
     if not compared:
         return
     t = Table(
         title=f"paired comparisons (B - A, runs matched on seed and every other factor; {confidence:.0%} t-interval)",
-        title_justify="left",
+        title_justify="left", box=box.SIMPLE_HEAD, pad_edge=False, show_edge=False, padding=(0, 1), collapse_padding=True,
     )
     for col in ("factor", "A", "B", "metric"):
-        t.add_column(col)
+        t.add_column(col, overflow="fold")
     if strata:
-        t.add_column("stratum")
-    for col in ("pairs", "mean diff", "interval"):
-        t.add_column(col, justify="right")
+        t.add_column("stratum", overflow="fold")
+    for col in ("pairs", "mean\ndiff", "interval"):
+        t.add_column(col, justify="right", no_wrap=col != "interval")
     for c in compared:
         if c.stratum is not None and not strata:
             continue
         e = c.estimate
-        interval = "-" if e.ci_low is None else f"[{_fmt(e.ci_low)}, {_fmt(e.ci_high)}]"
+        interval = "-" if e.ci_low is None else f"[{_fmt(e.ci_low)},\N{NO-BREAK SPACE}{_fmt(e.ci_high)}]"
         row = [c.factor, _level(c.a), _level(c.b), c.metric]
         if strata:
             row.append("all" if c.stratum is None else " ".join(f"{k}={_level(v)}" for k, v in c.stratum.items()))

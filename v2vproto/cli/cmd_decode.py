@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import functools
 import time
 from dataclasses import dataclass
 from collections.abc import Callable, Iterator
@@ -40,9 +41,15 @@ receiver), so the verdict and reason are the protocol's own; hex and raw
 frames have no receive time and are judged at --now (default: the clock).
 
 A frame that fails never stops the run: it is shown with its error and
-decoding goes on.  A capture cut short decodes up to the cut and says so.
+decoding goes on.  A capture or trace cut short decodes up to the cut and
+says so.  Another application's 1609.2 frame (a PSID not this protocol's:
+a BSM, a SPaT) is FOREIGN: shown with its envelope and counted apart,
+never an error.  Hostile files cost bounded memory (256 MiB) and time
+linear in their size; an MCAP chunk that fails its size or CRC check is
+skipped with a warning [DEC-040..DEC-044].
 The exit status is 0 when every shown frame decoded and none was rejected,
-1 when any failed (or the input was cut or corrupt), 2 for bad usage.
+1 when any failed (or the input was cut, corrupt, partly skipped or held no
+WSMP record), 2 for bad usage.
 """
 
 EPILOG = """\
@@ -84,21 +91,24 @@ unknown), spec/decoding.md [DEC-014]:
   verified      true when the station judged the frame
   verdict       {outcome, reason, rule, detail, authority, degradeCauses} or null
   error         {stage: input|link|envelope|payload, path, reason, rule} or null
+  foreign       another application's frame: {reason, rule, envelope: {psid,
+                generationTime, signer, payloadLength, payloadHex, ...}} or null
   label         the ground-truth label a trace or its export carries, or null
   envelope      the envelope's header, signer and signature (signed frames)
   value         the decoded tree (X.697 JER)
 
 --summary --json prints one object: frames, failed, verified, messages,
-verdicts {ACCEPT, DEGRADE, REJECT, UNVERIFIED, ERROR}, reasons, first/last
+foreign, verdicts {ACCEPT, DEGRADE, REJECT, UNVERIFIED, ERROR, FOREIGN},
+reasons, first/last
 rxTime, link {prrSequence, meanSenderPrr, latencyFrames, latencyMeanMs,
 latencyP50Ms, latencyP95Ms, latencyP99Ms, deadlineMs, deadlineMisses,
 deadlineMissRate, informationAgeMs} (the figures of 'v2v trace replay'), and
 senders [{station, frames, verdicts, reasons, firstRxTime, lastRxTime,
 prrSequence, latencyFrames, latencyP95Ms, deadlineMisses, informationAgeMs}],
-plus input {name, format, records, skipped, complete, problem}.
+plus input {name, format, records, skipped, complete, problem, warnings}.
 """
 
-_STATUSES = ("accept", "degrade", "reject", "unverified", "error")
+_STATUSES = ("accept", "degrade", "reject", "unverified", "error", "foreign")
 _TABLE_BATCH = 200
 
 
@@ -124,7 +134,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     f.add_argument("--sender", metavar="IDS", help="station IDs, comma-separated")
     f.add_argument("--message", metavar="TYPES", help="beacon, coordination")
     f.add_argument("--function", metavar="NAMES", help="coordination functions, e.g. yieldPass,priority")
-    f.add_argument("--verdict", metavar="LIST", help="accept, degrade, reject, unverified, error")
+    f.add_argument("--verdict", metavar="LIST", help="accept, degrade, reject, unverified, error, foreign")
     f.add_argument("--since", metavar="TIME", help="receive time from: ISO 8601, Unix seconds, or +S after the first frame")
     f.add_argument("--until", metavar="TIME", help="receive time up to (inclusive), same forms")
     p.set_defaults(func=run, format=None)
@@ -329,13 +339,14 @@ _COLUMNS = (
     ("verdict", 10, "left"),
     ("reason", 40, "left"),
 )
-_STYLE = {"ACCEPT": "green", "DEGRADE": "yellow", "REJECT": "red", "ERROR": "bold red", "UNVERIFIED": "dim"}
+_STYLE = {"ACCEPT": "green", "DEGRADE": "yellow", "REJECT": "red", "ERROR": "bold red", "UNVERIFIED": "dim", "FOREIGN": "cyan"}
 
 
 #: columns a narrow terminal drops first
 _DROP_ORDER = ("signer", "generated", "lifecycle/fn", "age ms")
 
 
+@functools.cache
 def _console(width: int) -> Any:
     """``out`` on a terminal; for a file or a pipe, a console ``width`` wide,
     so no column is squeezed out (rich assumes 80 columns there)."""
@@ -384,7 +395,9 @@ class _TableWriter:
             with contextlib.suppress(ValueError, OverflowError, OSError):
                 gen_ns = int(round(time64_to_unix(gen) * 1e9))
         verdict = rec.get("verdict")
-        if verdict:
+        if rec.get("foreign"):  # someone else's traffic [DEC-016]
+            reason = f"{rec['foreign']['reason']} [{rec['foreign']['rule']}]"
+        elif verdict:
             reason = verdict["reason"] + (f" [{verdict['rule']}]" if verdict["outcome"] != "ACCEPT" else "")
         elif rec.get("error"):
             e = rec["error"]
@@ -397,7 +410,7 @@ class _TableWriter:
                 _clock(d.source.rx_ns),
                 "-" if d.station is None else str(d.station),
                 signer,
-                d.kind or rec.get("type") or "-",
+                d.kind or ("foreign" if rec.get("foreign") else rec.get("type")) or "-",
                 lf,
                 "-" if d.sequence is None else str(d.sequence),
                 _clock(gen_ns),
@@ -451,7 +464,7 @@ def _colour(line: str) -> str:
 def _error_line(d: Any) -> str:
     e = d.record["error"] or {}
     where = e.get("path") or d.record.get("type") or "frame"
-    if e.get("stage") == "link":
+    if e.get("stage") in ("link", "input"):
         return f"[bold red]frame {d.record['frame']}:[/] {escape(str(e.get('reason')))} \\[{e.get('rule')}]"
     return f"[bold red]frame {d.record['frame']}:[/] decode error at {escape(str(where))}: {escape(str(e.get('reason')))} \\[{e.get('rule')}]"
 
@@ -469,6 +482,9 @@ def _verbose(d: Any) -> None:
         bits.append(f"[{_STYLE.get(d.status, '')}]{verdict['outcome']}[/] {verdict['reason']} \\[{verdict['rule']}]")
     title = " ".join(b for b in bits if b)
     tree_value: dict[str, Any] = {}
+    if rec.get("foreign"):
+        bits.append(f"[cyan]FOREIGN[/] {escape(rec['foreign']['reason'])} \\[{rec['foreign']['rule']}]")
+        title = " ".join(b for b in bits if b)
     if rec.get("link"):
         tree_value["link"] = rec["link"]
     if rec.get("label"):
@@ -479,7 +495,7 @@ def _verbose(d: Any) -> None:
         tree_value.update(d.value)
     elif d.value is not None:
         tree_value["value"] = d.value
-    out.print(value_tree(title, tree_value))
+    _console(10_000).print(value_tree(title, tree_value))  # a file or a pipe gets whole lines
 
 
 def _print_summary(doc: dict[str, Any]) -> None:
@@ -490,26 +506,41 @@ def _print_summary(doc: dict[str, Any]) -> None:
 
     inp = doc["input"]
     out.print(f"[bold]{escape(inp['name'])}[/] ({inp['format']}): {doc['frames']} frames" + ("" if doc["verified"] else " [dim](unverified: give --trust for verdicts)[/]"))
-    table = Table(title="per sender")
-    for col in ("sender", "frames", "ACCEPT", "DEGRADE", "REJECT", "UNVERIFIED", "ERROR", "PRR (seq)", "latency p95", "deadline misses", "info age", "main reason"):
-        table.add_column(col, justify="left" if col in ("sender", "main reason") else "right")
+    # Readable at 80 columns: a verdict column only when some sender has
+    # that verdict (ACCEPT and REJECT always), units in the headers, headers
+    # on two lines, a long reason folded onto the next line, never cut.
+    kinds = [
+        k for k in ("ACCEPT", "DEGRADE", "REJECT", "UNVERIFIED", "ERROR")
+        if (doc["verified"] and k in ("ACCEPT", "REJECT")) or any(x["verdicts"][k] for x in doc["senders"])
+    ]
+    reasons = any(k for x in doc["senders"] for k in x["reasons"])
+    from rich import box
+
+    table = Table(title="per sender", box=box.SIMPLE_HEAD, show_edge=False, pad_edge=False, padding=(0, 1), collapse_padding=True)
+    for col in ("sender", "frames", *kinds, "PRR\n(seq)", "latency\np95 ms", "deadline\nmisses", "info\nage ms", *(["main reason"] if reasons else [])):
+        if col == "main reason":
+            table.add_column(col, overflow="fold", min_width=10)
+        else:
+            table.add_column(col, justify="left" if col == "sender" else "right", no_wrap=True)
     for s in doc["senders"]:
         v = s["verdicts"]
         main = next(iter(s["reasons"].items()), ("", 0))
         table.add_row(
             "-" if s["station"] is None else str(s["station"]),
             str(s["frames"]),
-            *(str(v[k]) for k in ("ACCEPT", "DEGRADE", "REJECT", "UNVERIFIED", "ERROR")),
+            *(str(v[k]) for k in kinds),
             fmt(s["prrSequence"]),
-            fmt(s["latencyP95Ms"], " ms"),
+            fmt(s["latencyP95Ms"]),
             str(s["deadlineMisses"]),
-            fmt(s["informationAgeMs"], " ms"),
-            f"{main[0]} ({main[1]})" if main[0] else "",
+            fmt(s["informationAgeMs"]),
+            *([f"{main[0]} ({main[1]})" if main[0] else ""] if reasons else []),
         )
     _console(150).print(table)
     link = doc["link"]
     v = doc["verdicts"]
     out.print("verdicts                   " + ", ".join(f"{k} {n}" for k, n in v.items() if n or k in ("ACCEPT", "REJECT")))
+    if doc.get("foreign"):
+        out.print(f"foreign traffic            {doc['foreign']} (other applications, not errors) \\[DEC-016]")
     if doc["reasons"]:
         out.print("reasons                    " + ", ".join(f"{k} {n}" for k, n in list(doc["reasons"].items())[:8]))
     out.print(f"PRR                        {fmt(link['prrSequence'])} (from sequence gaps)")
@@ -654,8 +685,11 @@ def _decode_all(args: argparse.Namespace, source: Any, keep: _Filter, trust: Any
             _verbose(single[0])
     if table is not None:
         table.flush()
-    if records == 0 and end is None:
+    if records == 0 and end is None and not source.warnings:
         raise CliError("input holds no frame")
+    no_wsmp = records > 0 and skipped == records and end is None
+    if no_wsmp:  # a capture of something else entirely: say so, and fail [DEC-015]
+        err.print(f"[bold red]no WSMP frame:[/] none of the {records} record(s) of {escape(source.name)} is a WSMP packet (ethertype 0x88DC, or UDP port 51609) \\[DEC-002]")
     if annotator is not None:
         annotator.commit()
     problem = None
@@ -669,7 +703,10 @@ def _decode_all(args: argparse.Namespace, source: Any, keep: _Filter, trust: Any
         err.print(f"wrote {escape(str(annotator.path))}: {annotator.count} records, annotated")
     if args.summary:
         doc = summary.to_dict()
-        doc["input"] = {"name": source.name, "format": source.format, "records": records, "skipped": skipped, "complete": end is None, "problem": problem}
+        doc["input"] = {
+            "name": source.name, "format": source.format, "records": records, "skipped": skipped,
+            "complete": end is None and not source.warnings, "problem": problem, "warnings": list(source.warnings),
+        }  # fmt: skip
         if source.truth:
             in_range = sum(int(v) for v in source.truth.get("inRange", {}).values())
             delivered = sum(int(v) for v in source.truth.get("deliveredInRange", {}).values())
@@ -678,4 +715,6 @@ def _decode_all(args: argparse.Namespace, source: Any, keep: _Filter, trust: Any
             emit_json(doc)
         else:
             _print_summary(doc)
-    return int(ExitCode.FAILURE if failures or end is not None else ExitCode.OK)
+    for warning in source.warnings:  # chunks that failed their checks, skipped [DEC-041]
+        err.print(f"[bold red]warning:[/] {escape(warning)}")
+    return int(ExitCode.FAILURE if failures or end is not None or no_wsmp or source.warnings else ExitCode.OK)

@@ -14,7 +14,7 @@ from typing import Any, Callable
 from rich.markup import escape
 from rich.table import Table
 
-from ._common import CliError, ExitCode, emit_json, err, open_output, out, progress_bar
+from ._common import CliError, ExitCode, emit_json, err, input_path, open_output, out, progress_bar
 
 HELP = "generate, inspect, replay and convert scenario traces (MCAP)"
 
@@ -24,6 +24,10 @@ Scenario traces (spec/traces.md): N aircraft at a target density beaconing at
 contingency with a hazard zone), seen by one receiving aircraft through the
 link model (impairment class N0..N3, effective range), with injected faults;
 every received frame carries a ground-truth label and the expected verdict.
+--scenario also names the scenario families (context-update with the context
+classes C0..C3, nav-integrity, degraded-observability, intruder-burst,
+mixed-equipage, pad-jitter); their replays report what the spec requires of
+each stressed frame and, for context updates, the awareness figures.
 """
 
 EPILOG = """\
@@ -31,12 +35,33 @@ examples:
   v2v trace generate -o t.mcap --density 150 --impairment N2 --faults spoof,replay --seed 7
   v2v trace generate -o c.mcap --link calibrated --density 150 --impairment N3
                                           the calibrated link profile campaigns use
+  v2v trace generate -o cu.mcap --scenario context-update --context C2 --density 150 --duration 50 --receivers 4
+                                          a hazard appears, changes and is cleared (C0..C3)
   v2v trace info t.mcap
   v2v trace replay t.mcap                 the reference station over the trace
   v2v trace replay t.mcap --no-auth       the ablation: authentication disabled
   v2v trace export t.mcap -o t.pcapng     WSMP over Ethernet, labels as comments
+  v2v trace export t.mcap --format foxglove -o t-foxglove.mcap
+                                          for Foxglove: Map, 3D and Log panels
   v2v trace import t.pcapng -o t2.mcap
   v2v trace integrity                     the paper's integrity comparison
+"""
+
+EXPORT_DESCRIPTION = """\
+Export a trace to pcap or pcapng (WSMP over Ethernet; in pcapng the labels and
+the trace metadata ride as packet comments, so 'v2v trace import' reads it
+back), or, with --format foxglove or an .mcap output, to an MCAP with
+Foxglove's well-known schemas (spec/traces.md TRC-080):
+  /v2v/aircraft/<id>/fix  foxglove.LocationFix     positions (Map panel)
+  /v2v/scene              foxglove.SceneUpdate     aircraft, intent waypoints,
+                                                   hazard zones (3D panel)
+  /tf                     foxglove.FrameTransform  map -> aircraft/<id>
+  /v2v/verdicts           foxglove.Log             the reference station's
+                                                   verdict of every frame at
+                                                   every receiver (Log panel)
+Positions, intents and zones come only from frames the station accepted, once
+per transmission. In Foxglove: Open local file, then add the Map, 3D and Log
+panels (3D: display frame 'map').
 """
 
 
@@ -53,28 +78,41 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.set_defaults(func=run_generate)
 
     i = tsub.add_parser("info", help="show a trace's metadata and counts")
-    i.add_argument("trace", help="MCAP trace")
+    i.add_argument("trace", help="MCAP trace, or - for standard input")
     i.add_argument("--json", action="store_true")
     i.set_defaults(func=run_info)
 
     r = tsub.add_parser("replay", help="run the reference station over a trace")
-    r.add_argument("trace", help="MCAP trace")
+    r.add_argument("trace", help="MCAP trace, or - for standard input")
     r.add_argument("--no-auth", action="store_true", help="the ablation: disable authentication (ABL-001)")
     r.add_argument("--deadline-ms", type=int, default=250, help="deadline for the deadline-miss rate (default 250)")
     r.add_argument("--workers", type=int, default=0, help="processes over receiver partitions; 0 = all cores (default), 1 = serial")
+    r.add_argument(
+        "--no-verify-memo", action="store_true",
+        help="every receiver verifies each signature itself (default: the receivers of one transmitted frame share "
+        "one verify result, keyed by certificate, signed octets and signature: identical verdicts, TRC-067)",
+    )
     r.add_argument("--json", action="store_true")
     r.set_defaults(func=run_replay)
 
-    e = tsub.add_parser("export", help="export a trace to pcap / pcapng (WSMP over Ethernet)")
-    e.add_argument("trace", help="MCAP trace")
-    e.add_argument("-o", "--output", required=True, help="output .pcapng (labels as comments) or .pcap")
-    e.add_argument("--format", choices=("pcap", "pcapng"), help="default: from the suffix")
+    e = tsub.add_parser(
+        "export",
+        help="export a trace to pcap / pcapng (WSMP over Ethernet) or to an MCAP for Foxglove",
+        description=EXPORT_DESCRIPTION,
+        epilog="examples:\n"
+        "  v2v trace export t.mcap -o t.pcapng                       WSMP over Ethernet, labels as comments\n"
+        "  v2v trace export t.mcap --format foxglove -o t-foxglove.mcap   for Foxglove (Map, 3D, Log panels)\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    e.add_argument("trace", help="MCAP trace, or - for standard input")
+    e.add_argument("-o", "--output", required=True, help="output .pcapng (labels as comments), .pcap, or .mcap (Foxglove)")
+    e.add_argument("--format", choices=("pcap", "pcapng", "foxglove"), help="default: from the suffix (.mcap: foxglove)")
     e.add_argument("--force", action="store_true")
     e.add_argument("--json", action="store_true")
     e.set_defaults(func=run_export)
 
     m = tsub.add_parser("import", help="import a pcapng written by 'v2v trace export' into a trace")
-    m.add_argument("capture", help="pcapng file")
+    m.add_argument("capture", help="pcapng file, or - for standard input")
     m.add_argument("-o", "--output", required=True, help="output MCAP trace")
     m.add_argument("--metadata-from", metavar="TRACE", help="take the trace metadata from this MCAP trace (for a plain pcap)")
     m.add_argument("--force", action="store_true")
@@ -87,7 +125,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Replay each trace with authentication and without (the ablation) and tabulate invalid "
         "messages rejected and bad accepts. Without TRACE arguments, generates the traces itself.",
     )
-    t.add_argument("traces", nargs="*", help="MCAP traces (default: generate spoof/replay/mixed x 50/150 veh/km²)")
+    t.add_argument("traces", nargs="*", help="MCAP traces, - for one on standard input (default: generate spoof/replay/mixed x 50/150 veh/km²)")
     t.add_argument("--duration", type=float, default=10.0, help="seconds per generated trace (default 10)")
     t.add_argument("--aircraft", type=int, default=40, help="aircraft per generated trace (default 40)")
     t.add_argument("--rate", type=float, default=0.1, help="fault rate of generated traces (default 0.1)")
@@ -105,7 +143,13 @@ def _usage(p: argparse.ArgumentParser) -> int:
 def _scenario_args(g: argparse.ArgumentParser) -> None:
     from ..campaign.calibration import PROFILES
 
-    g.add_argument("--scenario", default="all", help="episodes: all, none, or a comma list of hotspot,crossing,contingency (default all)")
+    g.add_argument(
+        "--scenario", default="all",
+        help="episodes: all, none, or a comma list of hotspot,crossing,contingency (default all); or a scenario family: "
+        "context-update, nav-integrity, degraded-observability, intruder-burst, mixed-equipage, pad-jitter (spec/traces.md)",
+    )
+    g.add_argument("--context", default="C2", metavar="CLASS", help="context class C0..C3 of --scenario context-update (default C2)")
+    g.add_argument("--no-relay", action="store_true", help="context-update: no V2V relays, the strategic path alone")
     g.add_argument("--aircraft", type=int, default=40, help="number of aircraft (default 40)")
     g.add_argument("--density", type=float, default=50.0, help="vehicles per km², 50..250 (default 50)")
     g.add_argument("--impairment", default="N0", help="impairment class N0..N3 (default N0)")
@@ -164,14 +208,21 @@ def _build_config(args: argparse.Namespace) -> Any:
 
     from ..campaign.calibration import cell_link_model
     from ..traces import FaultConfig, ScenarioConfig, TraceConfig, parse_fault_spec
-    from ..traces.scenario import EPISODE_KINDS
+    from ..traces.scenario import EPISODE_KINDS, FAMILY_EPISODES, SCENARIO_FAMILIES
 
     if not 50 <= args.density <= 250:
         raise CliError(f"--density {args.density}: must be within 50..250 vehicles/km²")
     spec = args.scenario.strip().lower()
-    episodes = EPISODE_KINDS if spec == "all" else () if spec == "none" else tuple(s.strip() for s in spec.split(",") if s.strip())
+    family = spec if spec in SCENARIO_FAMILIES else ""
+    if family:
+        episodes = FAMILY_EPISODES[family]
+    else:
+        episodes = EPISODE_KINDS if spec == "all" else () if spec == "none" else tuple(s.strip() for s in spec.split(",") if s.strip())
+    extra: dict[str, Any] = {"family": family} if family else {}
+    if family == "context-update":
+        extra.update(context_class=args.context.strip().upper(), context_relay=not args.no_relay)
     with _translate():
-        scenario = ScenarioConfig(n_aircraft=args.aircraft, density=args.density, duration_s=args.duration, seed=args.seed, episodes=episodes)
+        scenario = ScenarioConfig(n_aircraft=args.aircraft, density=args.density, duration_s=args.duration, seed=args.seed, episodes=episodes, **extra)
         link = cell_link_model(args.link, args.impairment)  # the profile table campaigns use
         if args.range_m is not None:
             link = replace(link, range_m=args.range_m)
@@ -234,8 +285,8 @@ def run_generate(args: argparse.Namespace) -> int:
 def run_info(args: argparse.Namespace) -> int:
     from ..traces import read_metadata
 
-    with _translate():
-        meta, summary, stats = read_metadata(args.trace)
+    with input_path(args.trace, "trace") as path, _translate():
+        meta, summary, stats = read_metadata(path)
     doc = {"trace": args.trace, "metadata": meta, "summary": summary, "statistics": stats}
     if args.json:
         emit_json(doc)
@@ -244,6 +295,9 @@ def run_info(args: argparse.Namespace) -> int:
     imp = link["impairment"]
     out.print(f"[bold]{escape(args.trace)}[/]  ({meta['format']})")
     out.print(f"  scenario   {scn['n_aircraft']} aircraft, {scn['density']} veh/km², {scn['duration_s']} s, seed {scn['seed']}, episodes {', '.join(scn['episodes']) or 'none'}")
+    if scn.get("family"):
+        extra = f", class {scn['context_class']}, relays {'on' if scn.get('context_relay', True) else 'off'}" if scn["family"] == "context-update" else ""
+        out.print(f"  family     {scn['family']}{extra}")
     out.print(f"  link       {imp['name']} ({imp['mean_latency_ms']} ms / {imp['jitter_ms']} ms / {imp['loss'] * 100:g} %), range {link['range_m']} m")
     out.print(f"  model      {escape(_model_changes(link))}")
     rates = meta["faults"]["rates"]
@@ -274,11 +328,13 @@ def _model_changes(link: dict[str, Any]) -> str:
 # -- replay -----------------------------------------------------------------------
 
 
-def _replay(path: str, authenticate: bool, deadline_ms: int = 250) -> Any:
+def _replay(path: str, authenticate: bool, deadline_ms: int = 250, verify_memo: bool = True) -> Any:
     from ..traces.replay import replay_trace
 
     with _translate(), _progress("replaying" + ("" if authenticate else " (no auth)"), None) as bar:
-        return replay_trace(path, authenticate=authenticate, deadline_ms=deadline_ms, progress=lambda d, t: bar(d, t))
+        return replay_trace(
+            path, authenticate=authenticate, deadline_ms=deadline_ms, progress=lambda d, t: bar(d, t), verify_memo=verify_memo
+        )
 
 
 def run_replay(args: argparse.Namespace) -> int:
@@ -287,21 +343,34 @@ def run_replay(args: argparse.Namespace) -> int:
     from ..perf import default_workers
 
     workers = args.workers or default_workers()
-    if workers == 1:
-        result = _replay(args.trace, not args.no_auth, args.deadline_ms)
-    else:
-        from ..perf import replay_parallel
+    with input_path(args.trace, "trace") as path:
+        if workers == 1:
+            result = _replay(path, not args.no_auth, args.deadline_ms, not args.no_verify_memo)
+        else:
+            from ..perf import replay_parallel
 
-        with _translate(), err.status(f"replaying on {workers} processes" + ("" if not args.no_auth else " (no auth)")):
-            result = replay_parallel([args.trace], workers=workers, authenticate=not args.no_auth, deadline_ms=args.deadline_ms)
+            with _translate(), err.status(f"replaying on {workers} processes" + ("" if not args.no_auth else " (no auth)")):
+                result = replay_parallel(
+                    [path], workers=workers, authenticate=not args.no_auth, deadline_ms=args.deadline_ms,
+                    verify_memo=not args.no_verify_memo,
+                )
     doc = result.to_dict()
     doc["trace"] = args.trace
+    # chunks that failed their checks were skipped: the figures miss their frames [DEC-041]
+    status = int(ExitCode.FAILURE if result.warnings else ExitCode.OK)
+    for warning in result.warnings:
+        err.print(f"[bold red]warning:[/] {escape(warning)}")
     if args.json:
         emit_json(doc)
-        return int(ExitCode.OK)
+        return status
     table = Table(title=f"{args.trace}: label x verdict" + ("" if result.authenticate else " (authentication disabled)"))
-    for col in ("label", "ACCEPT", "DEGRADE", "REJECT", "as expected", "main reason"):
-        table.add_column(col, justify="left" if col in ("label", "main reason") else "right")
+    # at 80 columns a long label or reason folds onto the next line, whole
+    # (GENERATION_TIME_TOO_FAR_IN_PAST, not GENERATION_TIM...)
+    for col in ("label", "ACCEPT", "DEGRADE", "REJECT", "as\nexpected", "main reason"):
+        if col in ("label", "main reason"):
+            table.add_column(col, overflow="fold", min_width=12 if col == "label" else 16)
+        else:
+            table.add_column(col, justify="right", no_wrap=True)
     for row in doc["byLabel"]:
         main = next(iter(row["reasons"].items()), ("", 0))
         table.add_row(row["label"], str(row["ACCEPT"]), str(row["DEGRADE"]), str(row["REJECT"]), f"{row['expected']}/{row['total']}", f"{main[0]} ({main[1]})")
@@ -310,6 +379,9 @@ def run_replay(args: argparse.Namespace) -> int:
     out.print(f"invalid messages rejected  {doc['invalidRejected']} / {doc['invalid']}")
     out.print(f"bad accepts                {doc['badAccepts']}" + (f"  ({', '.join(f'{k} {v}' for k, v in doc['badAcceptsByLabel'].items())})" if doc["badAccepts"] else ""))
     out.print(f"genuine rejected           {doc['genuineRejected']} / {doc['genuine']}")
+    if result.authenticate:
+        out.print(f"signature verifies         {doc['verifies']} counted by the stations, {doc['verifiesComputed']} computed"
+                  + ("" if args.no_verify_memo else " (one per transmission and receiver partition: TRC-067)"))
 
     def fmt(v: Any, unit: str = "") -> str:
         return "n/a" if v is None else f"{v}{unit}"
@@ -318,7 +390,21 @@ def run_replay(args: argparse.Namespace) -> int:
     out.print(f"latency                    mean {fmt(link['latencyMeanMs'], ' ms')}, p95 {fmt(link['latencyP95Ms'], ' ms')}")
     out.print(f"deadline-miss rate         {fmt(link['deadlineMissRate'])} (> {link['deadlineMs']} ms)")
     out.print(f"information age            {fmt(link['informationAgeMs'], ' ms')} (time average)")
-    return int(ExitCode.OK)
+    if "context" in doc:
+        _print_context(doc["context"], fmt)
+    for tag, row in doc.get("familyChecks", {}).items():  # scenario families [FAM-002]
+        out.print(f"family tag {tag:<22} {row['consistent']} / {row['frames']} verdicts as {row['rule']} requires: {escape(row['requires'])}")
+    return status
+
+
+def _print_context(c: dict[str, Any], fmt: Callable[..., str]) -> None:
+    """The context-update figures of a replay (spec/traces.md CTX-009, CTX-010)."""
+    out.print(f"context updates            {c['affected']} (affected aircraft x revisions): strategic full {c['strategicFull']}, partial {c['strategicPartial']}, never {c['strategicNever']}")
+    out.print(f"awareness time             strategic {fmt(c['awarenessStrategicMeanS'], ' s')}, V2V {fmt(c['awarenessV2vMeanS'], ' s')}, first of both {fmt(c['awarenessCombinedMeanS'], ' s')} (mean after the update)")
+    out.print(f"V2V gain                   {fmt(c['v2vGainMeanS'], ' s')} earlier than strategic alone (mean over {c['v2vGainPaired']} strategically informed)")
+    out.print(f"stale-validity window      {fmt(c['staleWindowStrategicMeanS'], ' s')} strategic alone, {fmt(c['staleWindowWithV2vMeanS'], ' s')} with V2V (changes and clears, to the trace end)")
+    out.print(f"never informed             {fmt(c['neverInformedStrategicOnly'])} strategic alone, {fmt(c['neverInformedWithV2v'])} with V2V")
+    out.print(f"station check              {c['stationAgree']} / {c['stationChecked']} receiver awareness times agree with the ground truth (station V2V mean {fmt(c['stationV2vMeanS'], ' s')})")
 
 
 # -- export / import --------------------------------------------------------------
@@ -328,15 +414,42 @@ def run_export(args: argparse.Namespace) -> int:
     from ..traces import read_metadata
     from ..traces.pcap import export_capture
 
-    with _translate():
-        read_metadata(args.trace)
-    _check_output(args.output, args.force)
-    with _removed_on_failure(args.output), _translate():
-        n = export_capture(args.trace, args.output, format=args.format)
+    foxglove = args.format == "foxglove" or (args.format is None and Path(args.output).suffix.lower() == ".mcap")
+    if not foxglove:
+        _check_output(args.output, args.force)
+    with input_path(args.trace, "trace") as path:
+        with _translate():
+            read_metadata(path)
+        if foxglove:
+            return _export_foxglove(args, path)
+        with _removed_on_failure(args.output), _translate():
+            n = export_capture(path, args.output, format=args.format)
     if args.json:
         emit_json({"trace": args.trace, "output": args.output, "frames": n})
     else:
         out.print(f"wrote {escape(args.output)}: {n} frames")
+    return int(ExitCode.OK)
+
+
+def _export_foxglove(args: argparse.Namespace, trace: str) -> int:
+    from ..foxglove import FoxgloveError, export_trace
+
+    if args.output == "-":
+        raise CliError("a Foxglove export is written to a file, not standard output")
+    if Path(args.output).resolve() == Path(trace).resolve():
+        raise CliError(f"{args.output}: is the input trace")
+    with _translate(), _progress("exporting", None) as bar:
+        try:
+            got = export_trace(trace, args.output, force=args.force, progress=lambda n: bar(n, None))
+        except FoxgloveError as exc:
+            raise CliError(str(exc)) from None
+    if args.json:
+        emit_json({"trace": args.trace, "output": args.output, "format": "foxglove", **got})
+    else:
+        out.print(
+            f"wrote {escape(args.output)}: {got['frames']} frames at {len(got['receivers'])} receivers, "
+            f"{got['shown']} transmissions shown, {got['messages']} Foxglove messages"
+        )
     return int(ExitCode.OK)
 
 
@@ -348,11 +461,11 @@ def run_import(args: argparse.Namespace) -> int:
     if args.metadata_from:
         with _translate():
             meta = read_metadata(args.metadata_from)[0]
-    if not Path(args.capture).is_file():
+    if args.capture != "-" and not Path(args.capture).is_file():
         raise CliError(f"{args.capture}: no such file")
     _check_output(args.output, args.force)
-    with _removed_on_failure(args.output), _translate():
-        n = import_capture(args.capture, args.output, metadata=meta)
+    with input_path(args.capture, "capture") as path, _removed_on_failure(args.output), _translate():
+        n = import_capture(path, args.output, metadata=meta)
     if args.json:
         emit_json({"capture": args.capture, "output": args.output, "frames": n})
     else:
@@ -399,7 +512,11 @@ def run_integrity(args: argparse.Namespace) -> int:
 
     paths = list(args.traces)
     generated = not paths
+    if paths.count("-") > 1:
+        raise CliError("-: standard input can hold one trace, given twice")
     with contextlib.ExitStack() as stack:
+        if "-" in paths:
+            paths[paths.index("-")] = stack.enter_context(input_path("-", "trace"))
         if generated:  # the traces live only as long as this block
             tmp = stack.enter_context(tempfile.TemporaryDirectory(prefix="v2v-integrity-"))
             with _translate():
@@ -419,6 +536,9 @@ def run_integrity(args: argparse.Namespace) -> int:
     if generated:
         for row in rows:
             row["trace"] = None
+    else:  # the names given (- for standard input), not a spool file's
+        for row, name in zip(rows, args.traces):
+            row["trace"] = name
     failed = any(row["authBadAccepts"] for row in rows)
     if args.json:
         emit_json({"rows": rows, "ok": not failed})

@@ -16,7 +16,8 @@ figures for the same trace):
   ``--trust``, every beacon that decoded and was not generated after its
   receipt [DEC-022];
 * **verdict counts**: ACCEPT / DEGRADE / REJECT from the station, or
-  UNVERIFIED, and ERROR for frames that did not decode.
+  UNVERIFIED, ERROR for frames that did not decode, and FOREIGN for other
+  1609.2 applications' frames, counted apart from our errors [DEC-016].
 """
 
 from __future__ import annotations
@@ -31,6 +32,10 @@ from .records import Decoded, ns_to_iso
 __all__ = ["Summary"]
 
 _TAKEN = ("ACCEPT", "DEGRADE", "UNVERIFIED")
+#: Per-sender rows for at most this many senders; frames of further senders
+#: are counted in one row (station null) and none of their beacons enters the
+#: PRR and information-age streams [DEC-040].
+MAX_SENDERS = 1 << 16
 
 
 @dataclass
@@ -70,9 +75,13 @@ class Summary:
             self.reasons[reason] += 1
         if d.kind:
             self.messages[d.kind] += 1
-        s = self._senders.get(d.station)
+        key = d.station
+        overflow = key not in self._senders and len(self._senders) >= MAX_SENDERS
+        if overflow:
+            key = None
+        s = self._senders.get(key)
         if s is None:
-            s = self._senders[d.station] = _Sender(link=LinkStats(self.deadline_ms))
+            s = self._senders[key] = _Sender(link=LinkStats(self.deadline_ms))
         s.frames += 1
         s.statuses[d.status] += 1
         if reason is not None:
@@ -92,7 +101,7 @@ class Summary:
             for link in links:
                 link.latency(sf.rx_ns, sf.tx_ns)
         # [DEC-022] the beacons the receiver took in
-        if d.kind == "beacon" and d.station is not None and d.status in _TAKEN and not self._from_future(d):
+        if d.kind == "beacon" and d.station is not None and not overflow and d.status in _TAKEN and not self._from_future(d):
             stream = (sf.receiver, d.station)
             seq = d.sequence or 0
             for link in links:
@@ -109,7 +118,7 @@ class Summary:
 
     @staticmethod
     def _statuses(c: Counter[str]) -> dict[str, int]:
-        order = ("ACCEPT", "DEGRADE", "REJECT", "UNVERIFIED", "ERROR")
+        order = ("ACCEPT", "DEGRADE", "REJECT", "UNVERIFIED", "ERROR", "FOREIGN")
         return {k: c.get(k, 0) for k in order}
 
     def to_dict(self) -> dict[str, Any]:
@@ -136,6 +145,7 @@ class Summary:
         return {
             "frames": self.frames,
             "failed": self.failed,
+            "foreign": self.statuses.get("FOREIGN", 0),  # other applications' frames, not errors [DEC-016]
             "verified": self.verifying,
             "messages": dict(self.messages.most_common()),
             "verdicts": self._statuses(self.statuses),

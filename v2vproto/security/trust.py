@@ -59,11 +59,16 @@ _OK = "PKI-020"
 class TrustStore:
     """Anchors, a bounded certificate cache, and cached chain results."""
 
-    def __init__(self, *, max_chain_length: int = DEFAULT_MAX_CHAIN_LENGTH, cache_size: int = 4096) -> None:
+    def __init__(
+        self, *, max_chain_length: int = DEFAULT_MAX_CHAIN_LENGTH, cache_size: int = 4096, cache_octets: int = 16 << 20
+    ) -> None:
         if max_chain_length < 1:
             raise ValueError("max_chain_length must be >= 1")
         self.max_chain_length = max_chain_length
         self.cache_size = cache_size
+        #: the cache is bounded in octets of certificates too [SEC-007]
+        self.cache_octets = cache_octets
+        self._cached_octets = 0
         self._anchors: dict[bytes, Certificate] = {}
         self._cache: OrderedDict[bytes, Certificate] = OrderedDict()
         self._results: dict[bytes, ChainResult] = {}
@@ -89,12 +94,16 @@ class TrustStore:
             self._cache.move_to_end(key)
             return existing
         self._cache[key] = cert
-        while len(self._cache) > self.cache_size:
-            old, _ = self._cache.popitem(last=False)
+        self._cached_octets += len(cert.coer)
+        while len(self._cache) > self.cache_size or self._cached_octets > self.cache_octets:
+            old, evicted = self._cache.popitem(last=False)
+            self._cached_octets -= len(evicted.coer)
             self._results.pop(old, None)
         return cert
 
-    def certificate_from_bytes(self, coer: bytes, *, digest: bytes | None = None) -> Certificate:
+    def certificate_from_bytes(
+        self, coer: bytes, *, digest: bytes | None = None, decoded: Certificate | None = None
+    ) -> Certificate:
         """The certificate with these octets: the cached one when known, else a
         fresh decode that is *not* cached.  Only :meth:`validate_chain` caches,
         once a chain validates, so a flood of junk certificates cannot evict
@@ -103,10 +112,17 @@ class TrustStore:
         ``digest`` is the octets' HashedId8 when the caller computed it already
         (:func:`~.envelope.parse_envelope` does, for a frame's signer): the
         certificate is then found without hashing it again.  A wrong digest
-        only costs a decode: the cached certificate must have these octets."""
-        cached = self.lookup(hashed_id8(coer) if digest is None else digest)
+        only costs a decode: the cached certificate must have these octets.
+        ``decoded`` is the certificate the envelope parse read from these octets
+        (:attr:`~.envelope.SignedFrame.certificates`): it is used instead of a
+        second decode [SEC-030]."""
+        if digest is None:
+            digest = hashed_id8(coer) if decoded is None else decoded.hashed_id8
+        cached = self.lookup(digest)
         if cached is not None and cached.coer == coer:
             return cached
+        if decoded is not None and decoded.coer == coer:
+            return decoded
         return Certificate.from_bytes(coer)
 
     def lookup(self, hashed_id8: bytes) -> Certificate | None:
@@ -233,9 +249,12 @@ class TrustStore:
             return Verdict(False, Reason.CERTIFICATE_NOT_FOUND, "SEC-023", "self-signed frames are not accepted", parsed)
         if parsed.signer_kind == "certificate":
             try:
-                extras = tuple(self.certificate_from_bytes(extra) for extra in parsed.extra_certificates)
+                extras = tuple(
+                    self.certificate_from_bytes(extra, decoded=read)
+                    for extra, read in zip(parsed.extra_certificates, parsed.certificates[1:])
+                )
                 cert: Certificate | None = self.certificate_from_bytes(
-                    parsed.signer_certificate or b"", digest=parsed.signer_digest
+                    parsed.signer_certificate or b"", digest=parsed.signer_digest, decoded=parsed.certificates[0]
                 )
             except SecurityError as exc:
                 return Verdict(False, exc.reason, exc.rule, exc.detail, parsed)

@@ -31,12 +31,12 @@ lifecycle table locally; a step the table forbids raises
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ..codec import DecodeError, encode_pdu, decode_pdu
 from ..reasons import Outcome, Reason
 from ..security.certificates import Certificate, Credential
-from ..security.envelope import EnvelopeError, SignedFrame, parse_envelope, sign_data, verify_signature
+from ..security.envelope import CertificateMemo, EnvelopeError, SignedFrame, parse_envelope, sign_data, verify_signature
 from ..security.errors import SecurityError
 from ..security.signer import SignerInclusionPolicy
 from ..security.ssp import ssp_permits
@@ -45,6 +45,7 @@ from ..security.trust import TrustStore
 from ..semantics import check_message
 from .config import DEFAULT_CONFIG, StationConfig
 from .degrade import CAUSE_RULE, degrade_causes, reduced_authority
+from .hazard import HazardEntry, HazardTable
 from .lifecycle import TERMINAL, LifecycleError, Role, TxInput, TxState, input_for, transition
 from .neighbors import NeighborEntry, NeighborTable
 from .peek import PeekError, peek_fields
@@ -64,6 +65,9 @@ from .verdict import (
     TxKey,
     Verdict,
 )
+
+if TYPE_CHECKING:
+    from ..perf.verify_memo import VerifyMemo
 
 __all__ = ["LocalProtocolError", "ReferenceStation"]
 
@@ -112,6 +116,8 @@ class ReferenceStation:
         config: StationConfig = DEFAULT_CONFIG,
         trust_store: TrustStore | None = None,
         credential: Credential | None = None,
+        *,
+        verify_memo: VerifyMemo | None = None,
     ) -> None:
         if config.authenticate and trust_store is None:
             raise ValueError("an authenticating station needs a trust store (or StationConfig(authenticate=False))")
@@ -124,6 +130,10 @@ class ReferenceStation:
         self._seq = SequenceTracker(us.sequence_memory, config.max_senders)
         self._neighbors = NeighborTable(us.neighbor_expiry, config.max_neighbors)
         self._tx = TransactionTable(us.transaction_retention, config.max_transactions)
+        #: this station's memo of certificates read from frames (bounded in
+        #: entries and octets; parse results only, never trust) [SEC-031]
+        self._cert_memo = CertificateMemo()
+        self._hazards = HazardTable()  # hazard context and relays [HAZ-001]
         self._last_purge: int | None = None
         self._purge_interval = us.replay_window // 4
         # config-derived values the receive path reads on every frame
@@ -131,8 +141,12 @@ class ReferenceStation:
         self._future_tolerance = us.future_tolerance
         self._max_age = {"beacon": us.max_age_beacon, "coordination": us.max_age_coordination}
         self._pending: list[Event] = []
-        #: signature verifications performed (for the cost rule [RCV-006])
+        #: signature verifications performed (for the cost rule [RCV-006]); a
+        #: result shared through ``verify_memo`` counts as this station's own
         self.verify_count = 0
+        #: optional: signature results shared with the other receivers of a
+        #: replay (v2vproto.perf.verify_memo); None (the oracle) verifies itself
+        self.verify_memo = verify_memo
         # send side
         self._beacon_seq = 0
         self._coord_seq = 0
@@ -162,6 +176,10 @@ class ReferenceStation:
     def transaction(self, key: TxKey) -> TransactionInfo | None:
         tx = self._tx.get(key)
         return None if tx is None else tx.info()
+
+    def hazards(self) -> dict[tuple[int, int], HazardEntry]:
+        """The hazard table [HAZ-001]: (originator, zone) -> newest revision known."""
+        return self._hazards.snapshot()
 
     def authoritative(self, key: TxKey, now: int) -> bool:
         """Whether a valid, unexpired commitment ``key`` holds at ``now`` [GEN-005]."""
@@ -285,7 +303,7 @@ class ReferenceStation:
         cfg = self.config
         # -- parse the envelope, once [RCV-001]
         try:
-            sf = parse_envelope(frame)
+            sf = self._parse_envelope(frame)
         except EnvelopeError as exc:
             raise _Reject(exc.reason, exc.rule, exc.detail) from None
         info.signer = sf.signer_digest
@@ -362,6 +380,10 @@ class ReferenceStation:
             # authentic and its sender's: a copy is a replay from now on, whatever
             # the verdict [RPL-002]
             self._replay.record(sender, kind, gen, seq, now)
+        # -- a relayed hazard is judged by its own rules, [HAZ-004] in place of TRU-007 (station/hazard.py)
+        if kind == "coordination" and body.get("hazardRelay") is not None:
+            return self._hazards.receive_relay(self, body, cert, info, events, age, now)
+        if cert is not None:
             if kind == "coordination" and not ssp_permits(cert.psid_ssps.get(cfg.psid), body["function"]):
                 raise _Reject(Reason.FUNCTION_NOT_PERMITTED_BY_SSP, "TRU-007", f"SSP does not grant {body['function']}")
         # -- sequence [SEQ-002], [SEQ-003] and lifecycle [LIF-*]
@@ -410,6 +432,7 @@ class ReferenceStation:
             events.append(NeighborUpdated(sender, gen, causes))
         else:
             events.append(self._apply(plan, sender, body, gen, degraded=bool(causes), now=now))
+            self._hazards.learn_origin(body, sender, gen, now, events)  # [HAZ-012]
         if causes:
             return self._verdict(
                 Outcome.DEGRADE,
@@ -423,6 +446,10 @@ class ReferenceStation:
             )
         return self._verdict(Outcome.ACCEPT, Reason.OK, "RCV-001", info, events, authority="full", factor=1.0)
 
+    def _parse_envelope(self, frame: bytes) -> SignedFrame:
+        """The strict envelope parse with this station's certificate memo [RCV-001], [SEC-001]."""
+        return parse_envelope(frame, self._cert_memo)
+
     def _authenticate(self, sf: SignedFrame) -> Certificate:
         """Signer resolution, chain, validity, PSID permission, signature [TRU-001]..[TRU-005]."""
         store = self.trust_store
@@ -433,9 +460,14 @@ class ReferenceStation:
             try:
                 extras: tuple[Certificate, ...] = ()
                 if sf.extra_certificates:  # usually none: skip building the generator
-                    extras = tuple(store.certificate_from_bytes(extra) for extra in sf.extra_certificates)
-                # the envelope parse hashed the signer certificate already
-                cert = store.certificate_from_bytes(sf.signer_certificate or b"", digest=sf.signer_digest)
+                    extras = tuple(
+                        store.certificate_from_bytes(extra, decoded=read)
+                        for extra, read in zip(sf.extra_certificates, sf.certificates[1:])
+                    )
+                # the envelope parse read and hashed the signer certificate already
+                cert = store.certificate_from_bytes(
+                    sf.signer_certificate or b"", digest=sf.signer_digest, decoded=sf.certificates[0]
+                )
             except SecurityError as exc:
                 raise _Reject(exc.reason, "TRU-001", f"{exc.detail} [{exc.rule}]") from None
         else:
@@ -453,7 +485,10 @@ class ReferenceStation:
         if self.config.psid not in cert.psid_ssps:
             raise _Reject(Reason.UNAUTHORIZED_PSID, "TRU-004", "the certificate does not grant the PSID")
         self.verify_count += 1
-        if not verify_signature(sf, cert.public_key, cert.coer, signer_cert_hash=cert.sha256):
+        memo = self.verify_memo
+        if not (
+            verify_signature(sf, cert.public_key, cert.coer, signer_cert_hash=cert.sha256) if memo is None else memo.verify(sf, cert)
+        ):
             raise _Reject(Reason.CRYPTO_VERIFICATION_FAILURE, "TRU-005", "signature does not verify")
         return cert
 

@@ -31,12 +31,16 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ..linkstats import DEFAULT_DEADLINE_MS, LinkStats, LinkTotals
+from ..perf.verify_memo import VerifyMemo
 from ..reasons import Outcome, Reason
 from ..security import TrustStore
 from ..security.pki import build_pki
 from ..security.time import EPOCH_UNIX
+from .context import ContextObserver, ContextStats
+from .families import TAG_RULES, tag_consistent
 from .labels import Label
-from .mcap_io import TraceError, read_metadata, scan_trace
+from ..frameio.mcap import TraceError, read_metadata, scan_trace
+from ..frameio.metadata import ground_truth, station_config_for
 
 __all__ = ["ReplayResult", "replay_trace", "trust_store_for"]
 
@@ -58,12 +62,23 @@ class ReplayResult:
     bad_accepts_by_label: Counter[str] = field(default_factory=Counter)
     genuine: int = 0
     genuine_rejected: int = 0
+    #: what the reader skipped (chunks that failed their checks) [DEC-041]
+    warnings: list[str] = field(default_factory=list)
     #: latency of genuine frames, PRR from sequence gaps and information age of
     #: accepted beacons: the arithmetic ``v2v decode --summary`` shares
     link: LinkTotals = field(default_factory=LinkTotals)
     truth_in_range: int = 0
     truth_delivered: int = 0
     traces: int = 0
+    #: signature verifies the stations counted (each its own), and of them
+    #: the ones computed (the rest were shared through the replay's verify
+    #: memo: verify once per transmission)
+    verifies: int = 0
+    verifies_computed: int = 0
+    #: context-update awareness (traces of the context-update family) [CTX-009]
+    context: ContextStats | None = None
+    #: scenario-family tags: (tag, "consistent" | "inconsistent") -> frames [FAM-002]
+    family_checks: Counter[tuple[str, str]] = field(default_factory=Counter)
 
     def __post_init__(self) -> None:
         self.link.deadline_ms = self.deadline_ms
@@ -76,12 +91,15 @@ class ReplayResult:
             raise ValueError("cannot merge replays with different authentication or deadline")
         for name in (
             "frames", "invalid", "invalid_rejected", "bad_accepts", "genuine", "genuine_rejected",
-            "truth_in_range", "truth_delivered", "traces",
+            "truth_in_range", "truth_delivered", "traces", "verifies", "verifies_computed",
         ):  # fmt: skip
             setattr(self, name, getattr(self, name) + getattr(other, name))
-        for name in ("by_outcome", "by_reason", "expected_match", "expected_total", "bad_accepts_by_label"):
+        for name in ("by_outcome", "by_reason", "expected_match", "expected_total", "bad_accepts_by_label", "family_checks"):
             getattr(self, name).update(getattr(other, name))
         self.link.merge(other.link)
+        self.warnings.extend(other.warnings)
+        if other.context is not None:
+            self.context = other.context if self.context is None else self.context.merge(other.context)
         return self
 
     # -- figures -----------------------------------------------------------------------
@@ -125,6 +143,18 @@ class ReplayResult:
             row["reasons"] = dict(sorted(row["reasons"].items(), key=lambda kv: -kv[1]))
         return [rows[k] for k in sorted(rows, key=lambda k: (k != "genuine", k))]
 
+    def family_table(self) -> dict[str, dict[str, Any]]:
+        """Per scenario-family tag: the rule, what it requires, frames and how
+        many verdicts were consistent with it [FAM-002]."""
+        out: dict[str, dict[str, Any]] = {}
+        for (tag, result), n in sorted(self.family_checks.items()):
+            rule, text, _ = TAG_RULES[tag]
+            row = out.setdefault(tag, {"rule": rule, "requires": text, "frames": 0, "consistent": 0})
+            row["frames"] += n
+            if result == "consistent":
+                row["consistent"] += n
+        return out
+
     def to_dict(self) -> dict[str, Any]:
         def r(x: float | None, nd: int = 4) -> float | None:
             return None if x is None else round(x, nd)
@@ -143,6 +173,11 @@ class ReplayResult:
             "expectedMatch": sum(self.expected_match.values()),
             "expectedTotal": sum(self.expected_total.values()),
             "link": {"prr": r(self.prr), **self.link.figures()},
+            "verifies": self.verifies,
+            "verifiesComputed": self.verifies_computed,
+            **({"warnings": list(self.warnings)} if self.warnings else {}),
+            **({"context": self.context.figures()} if self.context is not None else {}),
+            **({"familyChecks": self.family_table()} if self.family_checks else {}),
         }
 
 
@@ -214,6 +249,7 @@ def replay_trace(
     progress: Callable[[int, int], None] | None = None,
     partition: tuple[int, int] = (0, 1),
     station_overrides: dict[str, Any] | None = None,
+    verify_memo: VerifyMemo | bool = True,
 ) -> ReplayResult:
     """Run the reference station over the trace at ``path`` (see the module
     docstring).  ``progress(frames_done, frames_total)`` is called now and then;
@@ -224,21 +260,18 @@ def replay_trace(
     (receivers are independent stations), so n workers can share one trace;
     the trace-level counts (``traces``, ground-truth PRR) go to partition 0,
     and merging the n results gives the whole replay
-    (:func:`v2vproto.perf.parallel.replay_parallel`)."""
-    from ..station import ReferenceStation, StationConfig
+    (:func:`v2vproto.perf.parallel.replay_parallel`).
+
+    ``verify_memo``: the stations of this replay share signature results
+    (:class:`~v2vproto.perf.verify_memo.VerifyMemo`; verify once per
+    transmission, identical verdicts); True (the default) makes one with the
+    default bounds, False verifies at every station, or pass a memo."""
+    from ..station import ReferenceStation
 
     meta, summary, stats = read_metadata(path)
     receivers = [int(r) for r in meta.get("receivers", [])]
-    faults = meta.get("faults", {})
     try:
-        config = StationConfig(
-            authenticate=authenticate,
-            max_age_beacon_ms=int(faults.get("max_age_beacon_ms", 1000)),
-            max_age_coordination_ms=int(faults.get("max_age_coordination_ms", 2000)),
-            future_tolerance_ms=int(faults.get("future_tolerance_ms", 100)),
-            tactical_deadline_ms=deadline_ms,
-            **(station_overrides or {}),
-        )
+        config = station_config_for(meta, deadline_ms, authenticate=authenticate, overrides=station_overrides)
     except (TypeError, ValueError) as exc:
         raise TraceError(f"trace timing parameters are invalid ({exc})", rule="TRC-002") from None
     store = trust_store_for(meta) if authenticate else None
@@ -246,7 +279,11 @@ def replay_trace(
     if not (parts >= 1 and 0 <= part < parts):
         raise ValueError(f"bad partition {partition!r}")
     mine = set(sorted(receivers)[part::parts])
-    stations = {rid: ReferenceStation(config, store) for rid in receivers if rid in mine}
+    memo: VerifyMemo | None = None
+    if authenticate and verify_memo is not False:
+        memo = VerifyMemo() if verify_memo is True else verify_memo
+    misses0 = memo.misses if memo is not None else 0
+    stations = {rid: ReferenceStation(config, store, verify_memo=memo) for rid in receivers if rid in mine}
     others = set(receivers) - mine
     leaps = int(meta["timeBase"]["leapSeconds"])
     total = sum(n for topic, n in stats.get("perChannel", {}).items() if topic.endswith("/frames"))
@@ -265,7 +302,9 @@ def replay_trace(
     outcomes = {id(o): o for o in Outcome}
     epoch_ns, offset_us = EPOCH_UNIX * 1_000_000_000, leaps * 1_000_000  # now, as in unix_ns_to_time64 [TRC-003]
     frames = 0
-    for rid, _seq, rx_ns, tx_ns, frame, label, _dist in scan_trace(path, skip=others):
+    tags: dict[int, str | None] = {}  # label id -> its family tag (scenario families)
+    ctx = ContextObserver(summary["context"], mine) if summary is not None and "context" in summary else None
+    for rid, _seq, rx_ns, tx_ns, frame, label, _dist in scan_trace(path, skip=others, warn=res.warnings.append):
         station = stations.get(rid)
         if station is None:
             raise TraceError(f"frames for receiver {rid}, which the metadata does not list", rule="TRC-002")
@@ -281,22 +320,33 @@ def replay_trace(
                 counts.clear()
                 labels.clear()
                 genuine.clear()
+                tags.clear()
             labels[lid] = label  # keeps the object, hence its id, alive
             genuine[lid] = is_genuine = label is not None and not label.invalid and label.kind == "genuine"
+            tags[lid] = label.variant if is_genuine and label.variant in TAG_RULES else None  # type: ignore[union-attr]
         key = (lid, id(outcome), verdict.reason)
         counts[key] = counts.get(key, 0) + 1
         if is_genuine:
             latency(rx_ns, tx_ns)
         if outcome is not reject and verdict.kind == "beacon" and verdict.sender is not None:
             beacon((rid, verdict.sender), verdict.sequence or 0, verdict.generation_time, now)
+        if ctx is not None and verdict.events:
+            ctx.observe(rid, verdict.events, now)
+        tag = tags[lid]
+        if tag is not None:
+            res.family_checks[(tag, "consistent" if tag_consistent(tag, verdict) else "inconsistent")] += 1
         if progress is not None and frames % 2000 == 0:
             progress(frames, total)
     res.frames = frames
+    res.verifies = sum(st.verify_count for st in stations.values())
+    res.verifies_computed = res.verifies if memo is None else memo.misses - misses0
+    if ctx is not None:
+        res.context = ctx.stats(with_truth=part == 0)
     _add_counts(res, counts, labels, outcomes)
     res.link = link.totals()
-    if summary is not None and part == 0:
-        res.truth_in_range = sum(int(v) for v in summary.get("inRange", {}).values())
-        res.truth_delivered = sum(int(v) for v in summary.get("deliveredInRange", {}).values())
+    truth = ground_truth(summary) if part == 0 else None
+    if truth is not None:
+        res.truth_in_range, res.truth_delivered = truth.in_range, truth.delivered_in_range
     if progress is not None:
         progress(res.frames, total)
     return res
