@@ -403,14 +403,15 @@ def _faults() -> dict[str, Fault]:
             _station_iut(ReferenceStation, "no-replay-check", replace_check(RECEIVE_CHECKS, "replay", _no_replay_check)),
             # RPL-001-c, -d: the replayed PROPOSE / COMMIT is still rejected, by the
             # lifecycle (NON-STRICT); RPL-002-b likewise by the signature
-            ("RPL-001-a", "RPL-001-b", "RPL-001-e", "RPL-002-c", "RPL-004-a", "TRC-042-c", "TRC-042-d", "TRC-042-g", "TRC-042-h"),
+            ("RPL-001-a", "RPL-001-b", "RPL-001-e", "RPL-002-c", "RPL-004-a", "TRC-042-c", "TRC-042-d", "TRC-042-g", "TRC-042-h", "WSM-008-c")
+            + ("RPL-004-b", "RPL-004-c", "RPL-004-e", "RPL-004-f"),
         ),
         Fault(
             "clock-tolerance-5s",
             "accepts frames generated up to 5 s in the future (the tolerance is 100 ms)",
             ("RLV-001",),
             _WideClockIut,
-            ("RLV-001-b", "RLV-001-c", "RLV-001-d"),
+            ("RLV-001-b", "RLV-001-c", "RLV-001-d", "RLV-001-f", "RLV-001-h"),
         ),
         Fault(
             "stale-as-fresh",
@@ -418,14 +419,16 @@ def _faults() -> dict[str, Fault]:
             ("RLV-002", "DEG-001"),
             _StaleAsFreshIut,
             # GEN-003-a, RCV-001-a: still rejected, for another reason (NON-STRICT)
-            ("RLV-002-a", "RLV-002-b", "RLV-002-c", "RLV-002-d", "RLV-002-e", "RCV-010-a", "DEG-001-a", "SEQ-004-a", "HAZ-011-b"),
+            ("RLV-002-a", "RLV-002-b", "RLV-002-c", "RLV-002-d", "RLV-002-e", "RCV-010-a", "DEG-001-a", "SEQ-004-a", "HAZ-011-b")
+            # the boundary cases of the maximum ages and the deadline (conformance/cases/pinning.py)
+            + ("DEG-001-d", "DEG-001-e", "DEG-006-d", "DEG-006-g", "RLV-002-f", "RLV-002-g", "RLV-002-h", "RLV-002-i", "RLV-005-c", "RLV-005-e", "LIF-008-c", "SEQ-004-d", "RPL-004-g"),
         ),
         Fault(
             "commitments-never-expire",
             "a commitment stays committed after its validity window ends",
             ("LIF-006", "GEN-005"),
             _station_iut(NeverExpireStation, "commitments-never-expire"),
-            ("LIF-006-a",),
+            ("LIF-006-a", "LIF-006-c", "LIF-006-d"),
         ),
         Fault(
             "commit-from-non-participant",
@@ -448,7 +451,7 @@ def _faults() -> dict[str, Fault]:
             _NoSignatureIut,
             # TRU-005-e is rejected by the lifecycle (NON-STRICT); RPL-002-a's forged
             # preamble is accepted (INCONCLUSIVE)
-            ("TRU-005-a", "TRU-005-b", "TRU-005-c", "TRU-005-d", "DEG-007-a", "PKI-023-a")
+            ("TRU-005-a", "TRU-005-b", "TRU-005-c", "TRU-005-d", "DEG-007-a", "PKI-023-a", "PKI-002-a")
             # the scenario traces' forged spoofs, tampered and refreshed replays
             + ("TRC-042-a", "TRC-042-b", "TRC-042-c", "TRC-042-d", "TRC-042-g", "TRC-042-h")
             # a relayed hazard's forged origin [HAZ-005]
@@ -459,7 +462,7 @@ def _faults() -> dict[str, Fault]:
             "reads every SSP as granting every coordination function",
             ("TRU-007", "PKI-011", "PKI-012"),
             _station_iut(SspIgnoredStation, "ssp-ignored", replace_check(RECEIVE_CHECKS, "ssp", _ssp_ignored)),
-            ("TRU-007-a", "TRU-007-c", "TRU-007-d", "PKI-012-a", "PKI-012-b", "TRC-042-a", "TRC-042-b", "TRC-042-h", "HAZ-004-a"),
+            ("TRU-007-a", "TRU-007-c", "TRU-007-d", "PKI-012-a", "PKI-012-b", "TRC-042-a", "TRC-042-b", "TRC-042-h", "HAZ-004-a", "PKI-012-c", "TRU-007-e"),
         ),
         Fault(
             "psid-ignored",
@@ -481,14 +484,14 @@ def _faults() -> dict[str, Fault]:
             "compares sequence numbers as plain integers: 0 after 65535 is taken as older",
             ("SEQ-001",),
             _station_iut(SequenceWrapBugStation, "sequence-wrap-bug"),
-            ("SEQ-001-a", "SEQ-001-b", "SEQ-001-c", "SEQ-001-d"),
+            ("SEQ-001-a", "SEQ-001-b", "SEQ-001-c", "SEQ-001-d", "SEQ-001-g", "SEQ-001-h"),
         ),
         Fault(
             "certificate-validity-ignored",
             "checks the chain but not that the ticket is valid at the generation time",
             ("TRU-003", "PKI-024"),
             _station_iut(ReferenceStation, "certificate-validity-ignored", replace_check(RECEIVE_CHECKS, "validity", _certificate_validity_ignored)),
-            ("TRU-003-a", "TRU-003-b"),
+            ("TRU-003-a", "TRU-003-b", "RPL-001-f"),
         ),
         Fault(
             "accepts-stale-relays",
@@ -509,7 +512,7 @@ def _faults() -> dict[str, Fault]:
             "sends every beacon with the same sequence number",
             ("TX-002", "MSG-012"),
             _station_iut(StuckBeaconSequenceStation, "beacon-sequence-stuck"),
-            ("TX-002-a", "TX-005-a", "TX-001-b"),
+            ("TX-002-a", "TX-005-a", "TX-001-b", "TX-001-c"),
         ),
         Fault(
             "always-digest",
@@ -545,7 +548,8 @@ def _faults() -> dict[str, Fault]:
             "expires a neighbour after 500 ms of silence, as if every sender beaconed at 10 Hz",
             ("CNG-040", "BEL-002"),
             _TenHzExpiryIut,
-            ("CNG-040-a", "BEL-002-a"),
+            # BEL-002-b..d (pinning.py): the neighbour expiry at and around its bound
+            ("CNG-040-a", "BEL-002-a", "BEL-002-b", "BEL-002-c", "BEL-002-d"),
         ),
     ]
     return {f.name: f for f in items}

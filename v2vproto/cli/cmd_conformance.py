@@ -26,6 +26,8 @@ answers (spec/iut-protocol.md).
          already listening on TCP (--iut-tcp)
   fuzz   send it mutated and adversarial frames; report accepted invalid
          frames, missed expiries, crashes and hangs, with reproducers
+  mutate mutation analysis: how many bugs planted in the reference the
+         suite catches (needs pip install 'v2vproto[mutation]')
 
 Case IDs are <RULE>-<letter>, the rule being the one the case is mainly
 about (e.g. RPL-001-a); -k selects by ID, glob, family or rule ID.
@@ -37,6 +39,7 @@ examples:
   v2v conformance list -k replay             one family
   v2v conformance list -k 'SEC-*' --json     as JSON, one object per case
   v2v conformance list -k RPL-001-a --steps --json   a case's whole trace
+  v2v conformance list -k pinning --steps    each step and the answer it states
 """
 
 RUN_EPILOG = """\
@@ -71,7 +74,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     lp = csub.add_parser("list", help="list the cases (dry run)", epilog=LIST_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     _selection(lp)
     lp.add_argument("--json", action="store_true", help="one JSON object per case on standard output")
-    lp.add_argument("--steps", action="store_true", help="with --json: include each case's trace and the oracle's answers")
+    lp.add_argument("--steps", action="store_true", help="each case's steps, each with the answer it states (with --json: the whole trace and the oracle's answers)")
     lp.set_defaults(func=run_list)
 
     rp = csub.add_parser("run", help="run the cases against an IUT", epilog=RUN_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -101,7 +104,56 @@ def register(sub: argparse._SubParsersAction) -> None:
     fp.add_argument("--time-budget", type=float, default=None, metavar="S", help="stop after S seconds even if --count is not reached")
     fp.add_argument("--request-timeout", type=float, default=5.0, metavar="S", help="per-request timeout in seconds; no answer is a hang (default 5)")
     fp.add_argument("--json", action="store_true", help="the report as JSON on standard output (the summary goes to standard error)")
+    fp.add_argument("--differential", action="store_true", help="compare every answer whole with the oracle (verdict, reason, authority, tables, transmitted frames) and grade each difference: security, safety, strictness, reason (the CI profile)")
     fp.set_defaults(func=run_fuzz)
+
+    yp = csub.add_parser("replay", help="send a fuzz reproducer to an IUT again and grade its answers", epilog=REPLAY_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    yp.add_argument("file", metavar="FILE", help="a reproducer written by v2v conformance fuzz (its .json or .ndjson)")
+    ytarget = yp.add_mutually_exclusive_group(required=True)
+    ytarget.add_argument("--iut", metavar="CMD", help="the adapter command, e.g. \"v2v iut\"")
+    ytarget.add_argument("--iut-tcp", metavar="HOST:PORT", help="connect to an adapter already listening on TCP")
+    yp.add_argument("--request-timeout", type=float, default=5.0, metavar="S", help="per-request timeout in seconds (default 5)")
+    yp.add_argument("--json", action="store_true", help="one JSON document: every request, both answers, the grade")
+    yp.set_defaults(func=run_replay)
+
+    mp = csub.add_parser("mutate", help="mutation analysis of the reference: the suite's power", description=MUTATE_DESCRIPTION, epilog=MUTATE_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    mp.add_argument("--sample", type=int, default=None, metavar="N", help="run N mutants drawn with --seed (default: every mutant)")
+    mp.add_argument("--seed", type=int, default=0, help="seed of the sample (default 0)")
+    mp.add_argument("--file", action="append", default=[], metavar="GLOB", help="only mutants of files matching GLOB (e.g. '*/replay.py'); repeatable")
+    mp.add_argument("--mutant", action="append", default=[], metavar="ID", help="only the mutant(s) with this ID (or ID prefix), as the report shows it; repeatable")
+    _selection(mp)
+    mp.add_argument("--min-score", type=float, default=0.95, metavar="F", help="exit 1 below this score, killed / non-equivalent (default 0.95)")
+    mp.add_argument("--list", action="store_true", help="list the mutants without running them")
+    mp.add_argument("--json", metavar="FILE", dest="json_file", help="write the JSON report (- for standard output)")
+    mp.add_argument("--force", action="store_true", help="overwrite an existing report file")
+    mp.add_argument("--show", type=int, default=40, metavar="N", help="survivors listed in the summary (default 40)")
+    mp.add_argument("--no-progress", action="store_true", help="no progress bar")
+    mp.add_argument("--verbose", action="store_true", help="one line per mutant on standard error as it is judged")
+    mp.set_defaults(func=run_mutate)
+
+
+MUTATE_DESCRIPTION = """\
+Mutation analysis of the reference implementation: plant one realistic bug at
+a time (cosmic-ray's operators: a boundary, an off-by-one, a sign, a
+negation, a wrong connective, a skipped loop) in the station, the
+receive-side security checks and the reference adapter's transmit side, and
+run the suite against each mutant in this process.  The expected answers are
+fixed before any code is mutated and only the IUT runs the mutant, never the
+oracle.  A mutant is killed when a case fails against it (strictly: another
+reason code counts), equivalent when conformance/mutation_equivalents.toml
+says why no case can tell it apart, survived otherwise.
+"""
+
+MUTATE_EPILOG = """\
+examples:
+  v2v conformance mutate                              every mutant (minutes)
+  v2v conformance mutate --sample 40 --seed 1         a bounded sample (CI)
+  v2v conformance mutate --file '*/replay.py' --json mutants.json
+  v2v conformance mutate --list --file '*/degrade.py' the mutants, not run
+
+exit status: 0 when the score (killed / non-equivalent mutants) is at least
+--min-score, 1 below it, 2 on bad usage or without cosmic-ray.
+"""
 
 
 FUZZ_EPILOG = """\
@@ -115,11 +167,33 @@ in-process reference oracle; a finding is an rx the oracle REJECTs and the IUT
 accepts, a tick where the IUT misses an expiry the oracle reports, a crash, a
 hang or a protocol violation.  Each is saved as a JSON reproducer in --out.
 
+With --differential (the CI profile) every answer is compared whole with the
+oracle's and a difference is a finding graded security (accepted what must
+be rejected), safety (full authority where degraded was due, a missed
+expiry, a wrong transmitted frame), strictness (rejected what must be
+accepted) or reason (the right verdict, another reason); it adds degraded
+beacons and transmit triggers to the scenarios and reads both tables after
+each.  Replay a finding with: v2v conformance replay FILE --iut CMD.
+
 A progress bar (scenarios, findings) is drawn on standard error when it is
 a terminal.
 
 exit status: 0 with no findings, 1 with findings, 2 on bad usage or when the
 IUT cannot start at all (one line, with the adapter's standard error).
+"""
+
+REPLAY_EPILOG = """\
+examples:
+  v2v conformance replay findings/0001-security-replay-s3.json --iut "v2v iut --fault no-replay-check"
+  v2v conformance replay findings/0001-security-replay-s3.json --iut "python my_adapter.py" --json
+  cat findings/0001-security-replay-s3.ndjson | v2v iut     the raw requests, straight into an adapter
+
+Every request of the reproducer goes to the IUT and to a fresh reference
+oracle; each answer pair is graded as v2v conformance fuzz --differential
+grades it.
+
+exit status: 0 when the IUT now answers as the oracle does, 1 when the
+finding reproduces, 2 on bad usage (an unreadable reproducer, no IUT).
 """
 
 
@@ -150,6 +224,14 @@ def run_list(args: argparse.Namespace) -> int:
     if args.json:
         for c in cases:
             emit_json(c.describe() if args.steps else c.summary())
+        return ExitCode.OK
+    if args.steps:
+        from conformance.cases.expect import describe_step
+
+        for c in cases:
+            out.print(f"[bold]{c.id}[/] ({c.family}; {', '.join(c.rules)}): {escape(c.description)}")
+            for n, step in enumerate(c.steps, 1):
+                out.print(f"  {n:2d}. {escape(describe_step(step))}", highlight=False)
         return ExitCode.OK
     from rich.table import Table
 
@@ -321,7 +403,7 @@ def run_fuzz(args: argparse.Namespace) -> int:
     try:
         with progress:
             task = progress.add_task("fuzz", total=args.count, findings=0)
-            report = fuzz_iut(iut, seed=args.seed, count=args.count, time_budget=args.time_budget, out_dir=Path(args.out), on_scenario=on_scenario)
+            report = fuzz_iut(iut, seed=args.seed, count=args.count, time_budget=args.time_budget, out_dir=Path(args.out), on_scenario=on_scenario, differential=args.differential)
     except IutFailure as exc:
         raise CliError(f"the IUT cannot be restarted: {exc}" + (f"; its standard error: {' | '.join(exc.stderr.splitlines()[-5:])}" if exc.stderr else "")) from None
     finally:
@@ -332,3 +414,119 @@ def run_fuzz(args: argparse.Namespace) -> int:
     if args.json:
         emit_json(report.as_json())
     return ExitCode.OK if report.ok else ExitCode.FAILURE
+
+
+def run_mutate(args: argparse.Namespace) -> int:
+    import fnmatch
+    from pathlib import Path
+
+    from rich.table import Table
+
+    from conformance import mutation
+
+    if args.sample is not None and args.sample < 1:
+        raise CliError("--sample must be positive")
+    if not 0 <= args.min_score <= 1:
+        raise CliError("--min-score must be within 0..1")
+    if args.json_file and args.json_file != "-" and Path(args.json_file).exists() and not args.force:
+        raise CliError(f"{args.json_file}: already exists (use --force to overwrite)")
+    modules = list(mutation.SCOPE)
+    if args.file:
+        modules = [m for m in modules if any(fnmatch.fnmatchcase(mutation._display_path(mutation._module_path(m)), g) for g in args.file)]
+        if not modules:
+            raise CliError(f"no mutated file matches {' '.join(args.file)!r}: the files are {', '.join(mutation._display_path(mutation._module_path(m)) for m in mutation.SCOPE)}")
+    try:
+        if args.list:
+            mutants = mutation.enumerate_mutants(modules)
+            if args.mutant:
+                mutants = [m for m in mutants if any(m.ident.startswith(p) for p in args.mutant)]
+            for m in mutants:
+                out.print(escape(f"{m.ident}  {m.function}: {m.original}"), highlight=False)
+            err.print(f"{len(mutants)} mutants")
+            return ExitCode.OK
+        from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
+
+        progress = progress_bar(
+            TextColumn("[bold]mutants"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TextColumn("{task.fields[last]}"),
+            disable=args.no_progress or not err.is_terminal,
+        )
+        with progress:
+            task = progress.add_task("mutate", total=None, last="")
+
+            def on_result(r: Any, i: int, n: int) -> None:
+                progress.update(task, total=n, completed=i, last=f"{r.status} {r.mutant.path}:{r.mutant.line}")
+                if args.verbose:
+                    err.print(escape(f"{i}/{n} {r.status} {r.mutant.ident} {r.killed_by or ''} {r.seconds:.2f} s"), highlight=False)
+
+            report = mutation.run_mutation(modules=modules, sample=args.sample, seed=args.seed, case_patterns=args.select, only=args.mutant, on_result=on_result)
+    except mutation.MutationToolMissing as exc:
+        raise CliError(str(exc)) from None
+    console = err if args.json_file == "-" else out
+    for title, rows in (("by file", report.by_file()), ("by rule", report.by_rule())):
+        table = Table(title=f"mutants {title}")
+        for col in (title.split()[-1], "mutants", "killed", "survived", "equivalent", "score"):
+            table.add_column(col, justify="left" if col in ("file", "rule") else "right")
+        for key, c in rows.items():
+            table.add_row(key, str(c["mutants"]), str(c["killed"]), str(c["survived"]), str(c["equivalent"]), f"{c['score']:.3f}")
+        console.print(table)
+    survivors = [r for r in report.results if r.status == "survived"]
+    for r in survivors[: args.show]:
+        m = r.mutant
+        console.print(escape(f"survived {m.ident} {m.function}: {m.original}  =>  {r.mutated}  ({r.detail})"), highlight=False)
+    if len(survivors) > args.show:
+        console.print(f"... and {len(survivors) - args.show} more survivors (--json for all)")
+    for e in report.stale_equivalents:
+        console.print(escape(f"stale equivalent (no such mutant now): {e['file']} {e['function']}: {e['original']}"), highlight=False)
+    c = report.counts()
+    sample = f" (a sample of {c['mutants']} of {report.total_mutants})" if report.sampled else ""
+    console.print(
+        f"mutation score {c['score']:.3f}: {c['killed']} killed, {c['survived']} survived, {c['equivalent']} equivalent of {c['mutants']} mutants{sample}, "
+        f"{report.seconds:.1f} s ({report.baseline_seconds:.1f} s baseline)"
+    )
+    if args.json_file:
+        from ._common import write_output
+
+        write_output(args.json_file, (json.dumps(report.to_json(), indent=2) + "\n").encode(), force=args.force)
+    return ExitCode.OK if report.score >= args.min_score and not report.stale_equivalents else ExitCode.FAILURE
+
+
+def run_replay(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from conformance.adapter import IutFailure, ProcessIut, TcpIut, parse_hostport
+    from conformance.fuzz import ReproducerError, load_reproducer, replay_differential
+
+    if args.request_timeout <= 0:
+        raise CliError("--request-timeout must be positive")
+    try:
+        load_reproducer(Path(args.file))
+    except ReproducerError as exc:
+        raise CliError(str(exc)) from None
+    try:
+        if args.iut is not None:
+            iut: Any = ProcessIut(args.iut, request_timeout=args.request_timeout)
+        else:
+            host, port = parse_hostport(args.iut_tcp)
+            iut = TcpIut(host, port, request_timeout=args.request_timeout)
+    except ValueError as exc:
+        raise CliError(f"{'--iut' if args.iut is not None else '--iut-tcp'}: {exc}") from None
+    try:
+        records = replay_differential(Path(args.file), iut)
+    except IutFailure as exc:
+        raise CliError(f"the IUT cannot be started: {exc}") from None
+    finally:
+        iut.shutdown()
+    graded = [r for r in records if r["grade"]]
+    if args.json:
+        emit_json({"file": args.file, "iut": iut.description, "reproduces": bool(graded), "steps": records})
+    else:
+        for n, r in enumerate(records, 1):
+            req = r["request"]
+            what = req["op"] + (f" {req.get('what') or req.get('action') or ''}".rstrip() if req["op"] in ("query", "trigger") else "")
+            mark = f"[bold red]{r['grade'].upper()}[/]" if r["grade"] else "[green]same[/]"
+            out.print(f"{n:3d} {escape(what):20s} {mark} {escape(r['detail'])}")
+        if graded:
+            out.print(f"[bold red]REPRODUCES[/]: {len(graded)} of {len(records)} answers differ from the oracle's ({', '.join(sorted({r['grade'] for r in graded}))})")
+        else:
+            out.print(f"[bold green]FIXED[/]: all {len(records)} answers are the oracle's")
+    return ExitCode.FAILURE if graded else ExitCode.OK
