@@ -4,6 +4,7 @@ exactly the verify's inputs, and every verdict stays what it was."""
 
 from __future__ import annotations
 
+import re
 from typing import Any
 
 import pytest
@@ -85,8 +86,8 @@ def test_replay_of_a_multi_receiver_trace_is_identical_with_the_memo(tmp_path: A
     off = replay_trace(path, verify_memo=False)
     on = replay_trace(path)  # the default: shared
     a, b = off.to_dict(), on.to_dict()
-    assert a.pop("verifiesComputed") == off.verifies
-    computed = b.pop("verifiesComputed")
+    assert off.verifies_computed == off.verifies == a["verifies"]
+    computed = on.verifies_computed
     assert a == b
     assert off.invalid > 0 and on.invalid_rejected == on.invalid and on.bad_accepts == 0
     # every transmission heard by several receivers is verified once
@@ -96,9 +97,9 @@ def test_replay_of_a_multi_receiver_trace_is_identical_with_the_memo(tmp_path: A
     merged = parts[0]
     for p in parts[1:]:
         merged.merge(p)
-    m = merged.to_dict()
-    m.pop("verifiesComputed")
-    assert m == a
+    assert merged.to_dict() == a
+    # each partition shares within itself: more computed than one memo, fewer than none
+    assert computed <= merged.verifies_computed < merged.verifies
 
 
 @pytest.mark.rule("TRC-067", "SEC-010", "TRU-005")
@@ -192,9 +193,12 @@ def test_trace_replay_cli_gives_the_same_figures_with_and_without_sharing(tmp_pa
         assert main(["trace", "replay", str(path), "--workers", "1", "--json", *extra]) == 0
         docs.append(json.loads(capsys.readouterr().out))
     shared, plain = docs
-    assert plain["verifiesComputed"] == plain["verifies"] > shared["verifiesComputed"] > 0
-    shared.pop("verifiesComputed")
-    plain.pop("verifiesComputed")
-    assert shared == plain
-    assert main(["trace", "replay", str(path), "--workers", "1"]) == 0
-    assert "signature verifies" in capsys.readouterr().out
+    assert shared == plain and plain["verifies"] > 0
+    counts = []
+    for extra in ([], ["--no-verify-memo"]):
+        assert main(["trace", "replay", str(path), "--workers", "1", *extra]) == 0
+        line = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("signature verifies"))
+        counted, computed = map(int, re.findall(r"(\d+) (?:counted|computed)", line))
+        counts.append((counted, computed))
+    (c1, k1), (c2, k2) = counts
+    assert c1 == c2 == plain["verifies"] and k2 == c2 and 0 < k1 < c1

@@ -29,7 +29,7 @@ transmission, spec/traces.md TRC-067; every station still counts the verify
 as its own): ``verifies`` is what the stations counted, ``verifiesComputed``
 the ECDSA verifies actually run.  ``--no-verify-memo`` replays without
 sharing; ``--compare`` replays both ways, one after the other in the same
-run, checks that every figure but ``verifiesComputed`` is identical and
+run, checks that every figure of the two replays is identical and
 prints the ratio of the two times.
 """
 
@@ -69,9 +69,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.compare:
         plain = _one_run(args.traces, args.workers, memo=False)
         shared = _one_run(args.traces, args.workers, memo=True)
-        a, b = dict(plain["result"]), dict(shared["result"])
-        a.pop("verifiesComputed")
-        b.pop("verifiesComputed")
+        a, b = plain["result"], shared["result"]
         doc = {
             "machine": machine,
             "withoutMemo": plain["doc"],

@@ -380,7 +380,7 @@ def run_replay(args: argparse.Namespace) -> int:
     out.print(f"bad accepts                {doc['badAccepts']}" + (f"  ({', '.join(f'{k} {v}' for k, v in doc['badAcceptsByLabel'].items())})" if doc["badAccepts"] else ""))
     out.print(f"genuine rejected           {doc['genuineRejected']} / {doc['genuine']}")
     if result.authenticate:
-        out.print(f"signature verifies         {doc['verifies']} counted by the stations, {doc['verifiesComputed']} computed"
+        out.print(f"signature verifies         {doc['verifies']} counted by the stations, {result.verifies_computed} computed"
                   + ("" if args.no_verify_memo else " (one per transmission and receiver partition: TRC-067)"))
 
     def fmt(v: Any, unit: str = "") -> str:

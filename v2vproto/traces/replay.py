@@ -72,7 +72,9 @@ class ReplayResult:
     traces: int = 0
     #: signature verifies the stations counted (each its own), and of them
     #: the ones computed (the rest were shared through the replay's verify
-    #: memo: verify once per transmission)
+    #: memo: verify once per transmission).  ``verifies_computed`` is a cost,
+    #: not a result: it depends on how receivers were partitioned, so
+    #: :meth:`to_dict` (which equals a serial replay's) leaves it out
     verifies: int = 0
     verifies_computed: int = 0
     #: context-update awareness (traces of the context-update family) [CTX-009]
@@ -174,7 +176,6 @@ class ReplayResult:
             "expectedTotal": sum(self.expected_total.values()),
             "link": {"prr": r(self.prr), **self.link.figures()},
             "verifies": self.verifies,
-            "verifiesComputed": self.verifies_computed,
             **({"warnings": list(self.warnings)} if self.warnings else {}),
             **({"context": self.context.figures()} if self.context is not None else {}),
             **({"familyChecks": self.family_table()} if self.family_checks else {}),
