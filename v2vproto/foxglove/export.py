@@ -111,7 +111,7 @@ class FoxgloveWriter:
         self._tmp = Path(tmp)
         umask = os.umask(0)
         os.umask(umask)
-        with contextlib.suppress(OSError):  # mkstemp's 0600, as open() would have made it
+        with contextlib.suppress(OSError):  # the mode open() would give, not mkstemp's 0600
             os.fchmod(fd, 0o666 & ~umask)
         self._fh: IO[bytes] = os.fdopen(fd, "wb")
         self._w = Writer(self._fh, compression=CompressionType.ZSTD)
