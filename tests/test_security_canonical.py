@@ -219,8 +219,13 @@ def frame_values(draw):
 @given(frame_values())
 def test_reader_accepts_every_canonical_frame_of_the_profile(value):
     frame = security().encode("Ieee1609Dot2Data", value)
-    sf = parse_envelope(frame)
     sd = value["content"][1]
+    if sd["signer"][0] == "certificate" and sum(_elements(c) for c in sd["signer"][1]) > 16:
+        with pytest.raises(EnvelopeError) as info:  # over the frame's element budget [PKI-005]
+            parse_envelope(frame)
+        assert info.value.rule == "PKI-005"
+        return
+    sf = parse_envelope(frame)
     header = sd["tbsData"]["headerInfo"]
     assert sf.psid == header["psid"] and sf.generation_time == header.get("generationTime")
     assert sf.payload == sd["tbsData"]["payload"]["data"]["content"][1]
