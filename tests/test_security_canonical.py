@@ -390,17 +390,21 @@ def test_v2v_verify_gives_the_same_verdicts_and_rules(tmp_path, capsys):
     assert main(["pki", "init", str(d), "--aircraft", "1", "--start", "2026-01-01T00:00:00Z"]) == 0
     cred = load_credential(d, 1001)
     gen = T0 + 86_400_000_000
-    good = sign_data(b"\x01\x02\x03", credential=cred, generation_time=gen, signer="certificate")
+    kind, body = messages.example_beacon(generationTime=gen // 1000)  # its other times follow
+    body["stationId"] = 1001
+    pdu = encode_pdu((kind, body))
+    good = sign_data(pdu, credential=cred, generation_time=gen, signer="certificate")
     sf = parse_envelope(good)
     tbs, cert = sf.tbs_octets, cred.certificate.coer
     padded = bytes([cert[0] | 0x01]) + cert[1:]
+    h = 3 + (1 if len(pdu) < 128 else 2) + len(pdu)
     frames = {
         "canonical": (good, "ACCEPT", None),
         "count 02 00 01": (_frame(cred, tbs, signer=b"\x81\x02\x00\x01" + cert), "REJECT", "SEC-001"),
-        "header padding": (_frame(cred, tbs[:7] + bytes([tbs[7] | 0x01]) + tbs[8:]), "REJECT", "SEC-001"),
+        "header padding": (_frame(cred, tbs[:h] + bytes([tbs[h] | 0x01]) + tbs[h + 1 :]), "REJECT", "SEC-001"),
         "certificate padding": (_frame(cred, tbs, signer=b"\x81\x01\x01" + padded, signer_input=padded), "REJECT", "PKI-004"),
     }
-    assert tbs[:4] == bytes.fromhex("40038003") and tbs[7] == 0x40  # ... <3 octets> | headerInfo's preamble
+    assert tbs[h] == 0x40  # 40 03 80 <length> <V2vPdu> | headerInfo's preamble
     path = tmp_path / "frames.hex"
     path.write_text("".join(f.hex() + "\n" for f, _, _ in frames.values()))
     capsys.readouterr()

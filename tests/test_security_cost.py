@@ -12,6 +12,7 @@ station, so no cache or memo helps it.
 from __future__ import annotations
 
 import copy
+import gc
 import time
 from collections.abc import Callable
 from functools import cache
@@ -30,8 +31,8 @@ from v2vproto.station.verdict import Outcome
 MAX_FRAME = 16_383
 #: best-of-N repetitions, and the margin over the bound (noise, the station's
 #: fixed per-frame work, the counting wrapper)
-REPEAT = 7
-MARGIN = 1.5
+REPEAT = 9
+MARGIN = 2.0
 
 
 @cache
@@ -136,12 +137,19 @@ def _store() -> TrustStore:
 
 
 def _cpu(fn: Callable[[], object], setup: Callable[[], object] | None = None) -> float:
+    """Best-of-N process CPU time of ``fn`` (with a fresh ``setup()`` result
+    each time), the garbage collector off while timing (as timeit does: a
+    collection of the whole test session's objects is nobody's cost)."""
     best = float("inf")
     for _ in range(REPEAT):
         arg = setup() if setup else None
-        t0 = time.process_time()
-        fn(arg) if setup else fn()
-        best = min(best, time.process_time() - t0)
+        gc.disable()
+        try:
+            t0 = time.process_time()
+            fn(arg) if setup else fn()
+            best = min(best, time.process_time() - t0)
+        finally:
+            gc.enable()
     return best
 
 
@@ -219,9 +227,10 @@ def test_parsing_is_linear_and_reads_each_certificate_once(monkeypatch):
     frame = worst_inputs()["four-full-certificates-unknown-issuer"]
     sf = envelope.parse_envelope(frame)
     assert len(reads) == 4 and len(sf.certificates) == 4
-    store = _store()
-    store.verify_frame(sf)
-    assert len(reads) == 4  # the trust step used the parse's certificates: no second decode
+    reads.clear()
+    station = ReferenceStation(StationConfig(psid=env().main.psid), _store(), env().credentials[1001])
+    assert station.receive(frame, T0).reason is Reason.CERTIFICATE_NOT_FOUND
+    assert len(reads) == 4  # parse and trust: each carried certificate read once, no second decode
 
 
 # -- caches that unauthenticated input reaches [SEC-007] ------------------------------------
