@@ -24,11 +24,12 @@ def test_a_version_1_trace_replays_to_the_figures_its_writer_gave() -> None:
     meta = read_metadata(V1)[0]
     assert meta["format"] == "v2v-trace/1"
     want = json.loads((DATA / "trace-v1.replay.json").read_text())
-    assert replay_trace(V1).to_dict() == want
+    # every figure its writer gave (later versions may add keys, never change these)
+    got = replay_trace(V1).to_dict()
+    assert {k: got[k] for k in want} == want
     proc = subprocess.run(["v2v", "trace", "replay", str(V1), "--json"], capture_output=True, text=True)
     got = json.loads(proc.stdout)
-    got.pop("trace")
-    assert proc.returncode == 0 and got == want
+    assert proc.returncode == 0 and {k: got[k] for k in want} == want
 
 
 @pytest.mark.rule("TRC-007", "TRC-072", "DEC-023")
