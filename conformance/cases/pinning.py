@@ -28,7 +28,7 @@ _FIRST_FREE = {
     "DEG-001": "c", "DEG-002": "d", "DEG-004": "c", "DEG-005": "c", "DEG-006": "c",
     "BEL-002": "b", "LIF-005": "b", "LIF-006": "c", "LIF-011": "b", "TX-001": "c",
     "RPL-003": "a", "SEQ-004": "b", "RCV-010": "b", "TX-003": "c", "LIF-012": "b",
-    "BEL-003": "b", "RPL-004": "b", "SEQ-003": "c", "SEQ-001": "e", "RPL-001": "f", "LIF-008": "b", "BEL-004": "b", "TRU-007": "e", "PKI-012": "c",
+    "BEL-003": "b", "RPL-004": "b", "SEQ-003": "c", "SEQ-001": "e", "RPL-001": "f", "LIF-008": "b", "BEL-004": "b", "TRU-007": "e", "PKI-012": "c", "TX-004": "c",
 }
 
 
@@ -327,6 +327,19 @@ def pinning_family(env: Environment) -> Iterator[Case]:
         return trigger("beacon", t_, note, ("count", "encoding", "signature", "identity", "sequence"), role, expect=expect, state=_own_state(env, t_))
 
     yield case("TX-001", (), "a beacon 50 ms after the last is emitted; 49.999 ms after is refused", [beacon(t, "beacon", "frames 1", "preamble"), Step("trigger", {"time": t + 50 * MS - US, "action": "beacon", "state": _own_state(env, t + 50 * MS - US)}, "test", "49.999 ms later", expect="refused BAD_REQUEST"), beacon(t + 50 * MS, "50 ms after the first", "frames 1")], ("tx.beacon",))
+
+    # -- TX-004: the commitment bound on the transmit side, at and past both ends ----------
+    from v2vproto import codec as _codec
+
+    params = _codec.to_json("FunctionParameters", ("yieldPass", {"yielder": PEER, "passer": IUT_ID, "crossingPoint": {"latitude": 473_977_000, "longitude": 85_456_000, "altitude": 52_000}}))
+    for duration, verdict in ((0, "refused BAD_REQUEST"), (1, "frames 1"), (30_000, "frames 1"), (30_001, "refused BAD_REQUEST")):
+        yield case(
+            "TX-004",
+            ("LIF-011",),
+            f"a proposal of a {duration} ms window: {verdict} (1..30000 ms)",
+            [Step("trigger", {"time": t, "action": "propose", "function": "yieldPass", "participants": [IUT_ID, PEER], "parameters": params, "durationMs": duration}, "test", f"propose {duration} ms", tx_checks=("count", "encoding", "validity") if verdict.startswith("frames") else (), expect=verdict)],
+            ("tx.coordination", "rx.coordination"),
+        )
 
     # -- RPL-003: the replay window must cover both maximum ages ----------------------------
     from ..iut import config_parameters
