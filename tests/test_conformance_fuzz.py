@@ -28,7 +28,11 @@ NOT_FUZZABLE = {"lenient-coer"}
 #: Faults in relayed hazards: the fuzzer sends no relays (spec/hazards.md); the
 #: hazard cases of ``v2v conformance run`` catch them (tests/test_hazard_relays.py).
 RELAY_ONLY = {"accepts-stale-relays", "relay-origin-unchecked"}
-EXPECTED = {name: "accepted-invalid" for name in faulty.FAULTS if name not in TRANSMIT_ONLY | RELAY_ONLY | NOT_FUZZABLE}
+#: Faults of the send scheduler and of neighbour expiry under an adapted
+#: interval: no frame is wrongly accepted, so the fuzzer cannot see them; the
+#: congestion cases catch them (spec/congestion.md).
+CONGESTION_ONLY = {"no-prioritisation", "beacons-never-adapted", "late-sends", "neighbor-expiry-10hz"}
+EXPECTED = {name: "accepted-invalid" for name in faulty.FAULTS if name not in TRANSMIT_ONLY | RELAY_ONLY | NOT_FUZZABLE | CONGESTION_ONLY}
 EXPECTED["commitments-never-expire"] = "missed-expiry"  # every late frame is stale anyway [RLV-005]
 COUNT = 200
 
