@@ -340,11 +340,11 @@ class TrustStore:
         # the shared table is imported where it is used.
         from ..station.checks import ENVELOPE, TRUST
 
-        data = frame.frame if isinstance(frame, SignedFrame) else frame
         verifier = self._verifiers.get(require_psid)
         if verifier is None:
             verifier = self._verifiers[require_psid] = _verifier(self, require_psid)
-        verdict, f = verifier.check_frame(data, (ENVELOPE, TRUST))
+        # a parsed frame is not parsed again (its certificates were read once [SEC-030])
+        verdict, f = verifier.check_frame(frame, (ENVELOPE, TRUST))
         return Verdict(
             verdict.accepted,
             verdict.reason,

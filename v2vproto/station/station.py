@@ -47,7 +47,7 @@ from ..codec import encode_pdu
 from ..errors import RuleError
 from ..reasons import Outcome, Reason
 from ..security.certificates import Credential
-from ..security.envelope import CertificateMemo, sign_data
+from ..security.envelope import CertificateMemo, SignedFrame, sign_data
 from ..security.signer import SignerInclusionPolicy
 from ..security.trust import TrustStore
 from .checks import ENVELOPE, PAYLOAD, RECEIVE_CHECKS, RECEIVER, TRUST, Check, Frame, role_of, select_checks
@@ -129,7 +129,7 @@ class ReferenceStation:
         #: the receive pipeline, and the checks it runs bound to this station (iterated once per frame)
         self.checks: tuple[Check, ...] = tuple(checks)
         self._runs = self._bind(self.checks if config.authenticate else [c for c in self.checks if c.scope != TRUST])
-        self._scoped: dict[frozenset[str], tuple[Any, ...]] = {}
+        self._scoped: dict[tuple[frozenset[str], bool], tuple[Any, ...]] = {}
         self._no_events: list[Event] = []  # a frame's events until the timers gave theirs (never appended to)
         #: signature verifications performed (for the cost rule [RCV-006]); a
         #: result shared through ``verify_memo`` counts as this station's own
@@ -267,20 +267,28 @@ class ReferenceStation:
             detail = f"internal error: {type(exc).__name__}: {exc}"
             return self._verdict(_REJECT, Reason.INVALID_INPUT, "RCV-002", f, f.events, detail=detail)
 
-    def check_frame(self, frame: bytes, scopes: Iterable[str] = FRAME_SCOPES) -> tuple[Verdict, Frame]:
+    def check_frame(self, frame: bytes | SignedFrame, scopes: Iterable[str] = FRAME_SCOPES) -> tuple[Verdict, Frame]:
         """Run only the checks of ``scopes`` (in table order) over one frame:
         its verdict (ACCEPT, reason OK, rule RCV-001 when every one passes) and
         what the checks learnt (the :class:`~.checks.Frame`: parsed envelope,
         certificate).  The ``receiver`` scope (receive time, station memory)
         is never run here, so this changes no belief; a verified chain is
         remembered by the trust store as on receive.  ``v2v verify`` runs
-        :data:`FRAME_SCOPES`."""
-        key = frozenset(scopes) - {RECEIVER}
+        :data:`FRAME_SCOPES`.  A frame the caller parsed already (a
+        :class:`~v2vproto.security.envelope.SignedFrame`) is not parsed again:
+        the ``envelope`` check is the caller's."""
+        parsed = isinstance(frame, SignedFrame)
+        key = (frozenset(scopes) - {RECEIVER}, parsed)
         runs = self._scoped.get(key)
         if runs is None:
-            chosen = select_checks(self.checks, key)
+            chosen = select_checks(self.checks, key[0], skip=("envelope",) if parsed else ())
             runs = self._scoped[key] = self._bind(chosen if self.config.authenticate else [c for c in chosen if c.scope != TRUST])
-        f = Frame(frame, [])
+        if isinstance(frame, SignedFrame):
+            f = Frame(frame.frame, [])
+            f.sf = frame
+            f.signer = frame.signer_digest
+        else:
+            f = Frame(frame, [])
         try:
             for run in runs:
                 run(f, 0)
