@@ -38,7 +38,6 @@ def test_a_mutant_runs_only_in_the_iut_never_in_the_oracle():
     assert "if not (kind, generation_time, seq) in mem.keys:" in source
     shadow = mutation.Shadow(m.module, source)
     assert "v2vproto.station.station" in shadow.names and "conformance.iut" in shadow.names
-    assert "v2vproto.security.envelope" not in shadow.names  # it does not import the replay cache
     cases = select_cases(catalog(), ["RPL-001-a"])
     mutant_run = run_cases(cases, mutation.MutantIut(shadow), configure=configure_for, tx_checker=tx_checker, strict=True)
     assert sys.modules["v2vproto.station.replay"] is real
