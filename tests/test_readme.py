@@ -102,3 +102,46 @@ def test_the_decode_error_the_readme_prints_is_the_real_one():
     )
     assert got.returncode != 0
     assert shown in (got.stdout + got.stderr).decode()
+
+
+OUTPUT_FLAGS = ("-o", "--output", "--junit", "--html", "--annotate")
+
+
+def _outputs(command: str) -> list[str]:
+    """The files a README command writes (its ``-o``/report flags and ``>``
+    redirection); directories (a trailing ``/``) may be written into again."""
+    words = shlex.split(command)
+    out = []
+    for flag, value in zip(words, words[1:]):
+        if flag in OUTPUT_FLAGS or flag == ">" or (flag == "--json" and value.endswith(".json")):
+            if not value.endswith("/"):
+                out.append(value)
+    return out
+
+
+def test_no_readme_command_refuses_a_file_an_earlier_one_wrote():
+    """A user runs the README's blocks in order in one directory, and no
+    ``v2v`` command overwrites a file without ``--force``: so no command may
+    write a file an earlier README command already wrote (the Foxglove block
+    once regenerated ``t.mcap`` and the report block ``junit.xml``)."""
+    written: dict[str, str] = {}
+    clashes = []
+    for line in _commands():
+        if "--force" in shlex.split(line):
+            continue
+        for path in _outputs(line):
+            if path in written and line.startswith("v2v "):
+                clashes.append(f"{line!r} writes {path}, already written by {written[path]!r}")
+            written.setdefault(path, line)
+    assert clashes == []
+
+
+def test_the_rules_the_readme_says_have_no_case_are_the_uncovered_ones():
+    """``v2v spec coverage --check`` exits 1 while an implementation rule has
+    no case; the README names those rules, and must name exactly them."""
+    from conformance.cases import coverage
+
+    m = re.search(r"--check` exits 0 only when every implementation rule has a case(.*?)\n\n", README, flags=re.S)
+    assert m, "the README no longer says what v2v spec coverage --check checks"
+    named = set(re.findall(r"\b[A-Z]{2,4}-\d{3}\b", m.group(1)))
+    assert named == set(coverage()["uncoveredImplementation"])
