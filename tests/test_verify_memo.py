@@ -162,6 +162,12 @@ def test_the_memo_is_bounded_in_entries_and_octets(frames: Any, trust_store: Any
         by_bytes.verify(sf, cert)
         assert by_bytes.bytes <= 3 * one
     assert len(by_bytes) == 3
+    # a horizon: entries generated more than it before the newest frame go
+    timed = VerifyMemo(horizon_us=250 * MS)
+    for sf in signed:  # 100 ms apart
+        assert timed.verify(sf, cert)
+        assert len(timed) <= 4
+    assert len(timed) == 3 and timed.verify(signed[-1], cert) and timed.hits == 1
     tiny = VerifyMemo(max_bytes=16)  # no entry fits: verified, not kept
     assert tiny.verify(signed[0], cert) and len(tiny) == 0 and tiny.bytes == 0
     with pytest.raises(ValueError):

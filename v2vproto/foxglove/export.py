@@ -344,7 +344,8 @@ def export_trace(
         o = scenario["origin"]
         origin = Origin(o[0], o[1], o[2] if len(o) > 2 else 0)
     stations: dict[int, ReferenceStation] = {}
-    memo = VerifyMemo()  # the receivers share each transmission's verify (TRC-067)
+    us = config.us  # the receivers share each transmission's verify (TRC-067)
+    memo = VerifyMemo(horizon_us=max(us.max_age_beacon, us.max_age_coordination) + us.future_tolerance)
     with FoxgloveWriter(output, force=force) as writer:
         ex = FoxgloveExporter(writer, origin=origin)
 

@@ -21,7 +21,12 @@ so the conformance oracle never uses it.
 Memory is bounded in entries and in octets: when either bound would be
 passed, the oldest entries go first (a replay runs in receive-time order,
 and the copies of one transmission arrive within the link's latency spread,
-so the recent entries are the useful ones).
+so the recent entries are the useful ones).  With ``horizon_us`` (a replay
+passes its stations' maximum age plus the future tolerance) an entry also
+goes once a frame generated more than that after it reaches the memo: no
+frame that old passes the relevance checks, which run before the verify, so
+the memo holds a few seconds of transmissions, not a fixed count.
+Evicting never changes a result, only whether it is computed again.
 """
 
 from __future__ import annotations
@@ -54,15 +59,20 @@ class VerifyMemo:
     computed results; ``len(memo)`` and :attr:`bytes` are the entries and
     octets held (at most ``max_entries`` and ``max_bytes``)."""
 
-    __slots__ = ("_results", "bytes", "evictions", "hits", "max_bytes", "max_entries", "misses")
+    __slots__ = ("_results", "bytes", "evictions", "hits", "horizon_us", "max_bytes", "max_entries", "misses")
 
-    def __init__(self, max_entries: int = DEFAULT_MAX_ENTRIES, max_bytes: int = DEFAULT_MAX_BYTES) -> None:
+    def __init__(
+        self, max_entries: int = DEFAULT_MAX_ENTRIES, max_bytes: int = DEFAULT_MAX_BYTES, *, horizon_us: int | None = None
+    ) -> None:
         if max_entries < 1 or max_bytes < 1:
             raise ValueError("a verify memo needs room for at least one entry")
+        if horizon_us is not None and horizon_us < 0:
+            raise ValueError("the horizon must not be negative")
         self.max_entries = int(max_entries)
         self.max_bytes = int(max_bytes)
+        self.horizon_us = horizon_us
         # insertion order is age order: the first key is the oldest
-        self._results: dict[tuple[bytes, bytes, bytes, bytes], tuple[bool, int]] = {}
+        self._results: dict[tuple[bytes, bytes, bytes, bytes], tuple[bool, int, int]] = {}
         self.bytes = 0
         self.hits = 0
         self.misses = 0
@@ -87,11 +97,21 @@ class VerifyMemo:
         cost = len(coer) + len(tbs) + len(sig.r) + len(sig.s) + ENTRY_OVERHEAD
         if cost > self.max_bytes:
             return ok  # larger than the whole memo: computed, not kept
-        while results and (len(results) >= self.max_entries or self.bytes + cost > self.max_bytes):
+        gen = frame.generation_time or 0
+        horizon = self.horizon_us
+        while results:
             oldest = next(iter(results))
-            self.bytes -= results.pop(oldest)[1]
+            entry = results[oldest]
+            if not (
+                len(results) >= self.max_entries
+                or self.bytes + cost > self.max_bytes
+                or (horizon is not None and entry[2] < gen - horizon)
+            ):
+                break
+            del results[oldest]
+            self.bytes -= entry[1]
             self.evictions += 1
-        results[key] = (ok, cost)
+        results[key] = (ok, cost, gen)
         self.bytes += cost
         return ok
 

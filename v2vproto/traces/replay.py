@@ -282,7 +282,11 @@ def replay_trace(
     mine = set(sorted(receivers)[part::parts])
     memo: VerifyMemo | None = None
     if authenticate and verify_memo is not False:
-        memo = VerifyMemo() if verify_memo is True else verify_memo
+        # no frame older than the maximum age (plus the future tolerance)
+        # reaches the verify [RLV-001], [RLV-002]: the memo need hold no more
+        us = config.us
+        horizon = max(us.max_age_beacon, us.max_age_coordination) + us.future_tolerance
+        memo = VerifyMemo(horizon_us=horizon) if verify_memo is True else verify_memo
     misses0 = memo.misses if memo is not None else 0
     stations = {rid: ReferenceStation(config, store, verify_memo=memo) for rid in receivers if rid in mine}
     others = set(receivers) - mine
