@@ -145,3 +145,24 @@ def test_the_rules_the_readme_says_have_no_case_are_the_uncovered_ones():
     assert m, "the README no longer says what v2v spec coverage --check checks"
     named = set(re.findall(r"\b[A-Z]{2,4}-\d{3}\b", m.group(1)))
     assert named == set(coverage()["uncoveredImplementation"])
+
+
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        ([], ["fuzz", "replay", "mutation"]),
+        (["conformance"], ["--differential", "replay", "mutate"]),
+        (["verify"], ["canonical COER", "SEC-001", "PKI-004"]),
+        (["iut"], ["tx.congestion"]),
+        (["trace", "export"], ["foxglove"]),
+        (["trace", "generate"], ["context-update", "--context"]),
+        (["sign"], ["--as-is"]),
+        (["conformance", "fuzz"], ["--differential"]),
+        (["campaign"], ["congestion"]),
+    ],
+)
+def test_the_help_names_what_the_readme_describes(argv, words):
+    got = subprocess.run([sys.executable, "-m", "v2vproto.cli", *argv, "--help"], capture_output=True, text=True, timeout=60)
+    assert got.returncode == 0, got.stderr
+    for word in words:
+        assert word in got.stdout, (argv, word)

@@ -14,7 +14,7 @@ from rich.markup import escape
 
 from ._common import CliError, ExitCode, check_output, emit_json, err, out, progress_bar, write_output
 
-HELP = "list the conformance cases or run them against an implementation under test"
+HELP = "list, run and fuzz the conformance cases against an implementation under test, replay findings, mutation analysis"
 
 DESCRIPTION = """\
 The conformance suite: cases tied to the spec's rule IDs, each a
@@ -25,7 +25,9 @@ answers (spec/iut-protocol.md).
   run    run them against an IUT adapter, started as a command (--iut) or
          already listening on TCP (--iut-tcp)
   fuzz   send it mutated and adversarial frames; report accepted invalid
-         frames, missed expiries, crashes and hangs, with reproducers
+         frames, missed expiries, crashes and hangs, with reproducers;
+         --differential compares every answer whole with the oracle's
+  replay send a fuzz reproducer to an IUT again: REPRODUCES or FIXED
   mutate mutation analysis: how many bugs planted in the reference the
          suite catches (needs pip install 'v2vproto[mutation]')
 

@@ -18,6 +18,9 @@ request carries its time.  It exits at end of input or on "shutdown".
 
 --fault NAME runs a deliberately faulty variant that the suite must catch
 (--list-faults shows them and the cases expected to catch each).
+It declares every capability, including tx.congestion: triggers carry the
+channel busy ratio and queue frames in the reference send scheduler
+(spec/congestion.md, spec/iut-protocol.md IUT-050).
 --listen HOST:PORT serves the same protocol on TCP, one connection at a
 time, and prints "listening on HOST:PORT" on standard error.
 """

@@ -27,6 +27,10 @@ verdict, reason and rule.
 
 Each frame gets ACCEPT or REJECT with the reason code of v2vproto/reasons.py
 and the spec rule; the exit status is 1 when any frame is rejected.
+Frames and certificates are read as canonical COER only, in one encoding
+each: a non-canonical form (a padding bit set, a length or integer not in
+the fewest octets, a DEFAULT sent, trailing octets) is REJECT with the rule
+that forbids it [SEC-001], [SEC-002], [SEC-006], [SEC-012], [PKI-004].
 Certificates carried by certificate-signed frames whose signature verifies
 are remembered for the digest-signed frames that follow [SEC-031], [PKI-020].
 """
