@@ -166,3 +166,11 @@ def test_the_help_names_what_the_readme_describes(argv, words):
     assert got.returncode == 0, got.stderr
     for word in words:
         assert word in got.stdout, (argv, word)
+
+
+@pytest.mark.parametrize("script", sorted({_argv(c)[1] for c in _commands() if c.startswith("python tools/")}))
+def test_every_script_the_readme_runs_answers_help_without_working(script, tmp_path):
+    """``--help`` prints a usage and does nothing else: regen_app_vectors.py
+    once ignored it and rewrote conformance/vectors/app."""
+    got = subprocess.run([sys.executable, str(ROOT / script), "--help"], capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert got.returncode == 0 and got.stdout.startswith("usage:"), (script, got.stdout[:200], got.stderr[-500:])

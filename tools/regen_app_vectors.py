@@ -12,6 +12,7 @@ alters the bytes fails until the vectors are deliberately regenerated.
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from pathlib import Path
@@ -24,7 +25,8 @@ from v2vproto import codec, messages  # noqa: E402
 VECTORS = ["beacon", "propose", "commit", "abort", "clear"]
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
+    argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter).parse_args(argv)
     target = ROOT / "conformance" / "vectors" / "app"
     target.mkdir(parents=True, exist_ok=True)
     named = messages.examples()
