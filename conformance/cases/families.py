@@ -39,6 +39,7 @@ from .env import (
     T0,
     V2_SSP_ID,
     Environment,
+    _pem,
 )
 
 __all__ = ["FAMILIES"]
@@ -704,6 +705,19 @@ _SCENARIO_RULES = {
 }
 
 
+def receiver_environment(pki: Any, receiver: int, time: int) -> dict[str, Any]:
+    """The configure environment of one receiving aircraft of a trace's PKI:
+    the root as anchor, every other aircraft's ticket known in advance (as
+    after a while on the air), its own identity, and the starting time."""
+    me = pki.aircraft[receiver]
+    return {
+        "trustAnchors": [b64encode(pki.root.certificate.coer)],
+        "certificates": [b64encode(pki.aa.certificate.coer)] + [b64encode(c.certificate.coer) for sid, c in sorted(pki.aircraft.items()) if sid != receiver],
+        "identity": {"stationId": receiver, "certificate": b64encode(me.certificate.coer), "privateKey": _pem(me)},
+        "time": time,
+    }
+
+
 @cache
 def scenario_traces() -> list[tuple[str, str, float, int, list[tuple[int, bytes, Any]], dict[str, Any]]]:
     """(case ID, fault family, density, aircraft, [(rx time, frame, label)],
@@ -711,8 +725,6 @@ def scenario_traces() -> list[tuple[str, str, float, int, list[tuple[int, bytes,
     (the scenario's ego aircraft, played by the IUT) gets."""
     from v2vproto.traces import FaultConfig, ScenarioConfig, TraceConfig, build_trace_pki, iter_received
     from v2vproto.traces.scenario import Scenario
-
-    from .env import _pem
 
     out = []
     for i, (fault, density, n) in enumerate(SCENARIOS):
@@ -724,14 +736,7 @@ def scenario_traces() -> list[tuple[str, str, float, int, list[tuple[int, bytes,
         frames = [(rid, rx64, frame, label) for rid, rx64, _tx, frame, label in iter_received(cfg)]
         receiver = frames[0][0]
         pki, _rogue = build_trace_pki(cfg, Scenario(cfg.scenario).operators)
-        me = pki.aircraft[receiver]
-        env = {
-            "trustAnchors": [b64encode(pki.root.certificate.coer)],
-            # every aircraft's ticket is known in advance, as after a while on the air
-            "certificates": [b64encode(pki.aa.certificate.coer)] + [b64encode(c.certificate.coer) for sid, c in sorted(pki.aircraft.items()) if sid != receiver],
-            "identity": {"stationId": receiver, "certificate": b64encode(me.certificate.coer), "privateKey": _pem(me)},
-            "time": frames[0][1],
-        }
+        env = receiver_environment(pki, receiver, frames[0][1])
         cid = f"TRC-042-{chr(ord('a') + i)}"
         out.append((cid, fault, density, n, [(rx64, frame, label) for rid, rx64, frame, label in frames if rid == receiver], env))
     return out

@@ -17,9 +17,8 @@ from functools import cache
 from typing import Any
 
 from ..model import Case
-from ..protocol import b64encode
 from .env import Environment
-from .families import RX_ALL, rx
+from .families import RX_ALL, receiver_environment, rx
 
 __all__ = ["family_cases", "family_traces"]
 
@@ -41,8 +40,6 @@ def family_traces() -> list[tuple[str, str, int, list[tuple[int, bytes, Any]], d
     from v2vproto.traces import ScenarioConfig, TraceConfig, build_trace_pki, iter_received
     from v2vproto.traces.scenario import FAMILY_EPISODES, Scenario
 
-    from .env import _pem
-
     out = []
     for i, (cid, family, n, density, duration, hz, upto, rules) in enumerate(FAMILY_CASES):
         extra = {"context_class": "C0"} if family == "context-update" else {}
@@ -60,13 +57,7 @@ def family_traces() -> list[tuple[str, str, int, list[tuple[int, bytes, Any]], d
         operators = set(Scenario(cfg.scenario).operators)  # (the operator originates the hazard)
         receiver = max(sorted(set(tagged) - operators), key=lambda r: tagged[r])
         pki, _rogue = build_trace_pki(cfg, Scenario(cfg.scenario).operators)
-        me = pki.aircraft[receiver]
-        env = {
-            "trustAnchors": [b64encode(pki.root.certificate.coer)],
-            "certificates": [b64encode(pki.aa.certificate.coer)] + [b64encode(c.certificate.coer) for sid, c in sorted(pki.aircraft.items()) if sid != receiver],
-            "identity": {"stationId": receiver, "certificate": b64encode(me.certificate.coer), "privateKey": _pem(me)},
-            "time": min(t for rid, t, _f, _l in frames if rid == receiver),
-        }
+        env = receiver_environment(pki, receiver, min(t for rid, t, _f, _l in frames if rid == receiver))
         out.append((cid, family, n, [(rx64, frame, label) for rid, rx64, frame, label in frames if rid == receiver], env, rules))
     return out
 

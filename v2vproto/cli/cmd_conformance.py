@@ -249,9 +249,22 @@ def run_list(args: argparse.Namespace) -> int:
     return ExitCode.OK
 
 
+def _iut_from_args(args: argparse.Namespace) -> Any:
+    """The IUT ``--iut`` (a command) or ``--iut-tcp`` (HOST:PORT) names, not started."""
+    from conformance.adapter import ProcessIut, TcpIut, parse_hostport
+
+    try:
+        if args.iut is not None:
+            return ProcessIut(args.iut, request_timeout=args.request_timeout)
+        host, port = parse_hostport(args.iut_tcp)
+        return TcpIut(host, port, request_timeout=args.request_timeout)
+    except ValueError as exc:
+        raise CliError(f"{'--iut' if args.iut is not None else '--iut-tcp'}: {exc}") from None
+
+
 def run_run(args: argparse.Namespace) -> int:
     from conformance import report
-    from conformance.adapter import IutFailure, ProcessIut, TcpIut, parse_hostport
+    from conformance.adapter import IutFailure, ProcessIut
     from conformance.cases import configure_for, tx_checker
 
     if args.timeout <= 0 or args.request_timeout <= 0:
@@ -264,17 +277,7 @@ def run_run(args: argparse.Namespace) -> int:
         if path:
             check_output(path, force=args.force)
     cases = _cases(args)
-    if args.iut is not None:
-        try:
-            iut: Any = ProcessIut(args.iut, request_timeout=args.request_timeout)
-        except ValueError as exc:
-            raise CliError(f"--iut: {exc}") from None
-    else:
-        try:
-            host, port = parse_hostport(args.iut_tcp)
-        except ValueError as exc:
-            raise CliError(f"--iut-tcp: {exc}") from None
-        iut = TcpIut(host, port, request_timeout=args.request_timeout)
+    iut = _iut_from_args(args)
 
     from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 
@@ -366,19 +369,12 @@ def _stop_on_signals(stop: threading.Event) -> Any:
 def run_fuzz(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from conformance.adapter import IutFailure, ProcessIut, TcpIut, parse_hostport
+    from conformance.adapter import IutFailure
     from conformance.fuzz import fuzz_iut, summary_lines
 
     if args.count < 1 or args.request_timeout <= 0 or (args.time_budget is not None and args.time_budget <= 0):
         raise CliError("--count, --request-timeout and --time-budget must be positive")
-    try:
-        if args.iut is not None:
-            iut: Any = ProcessIut(args.iut, request_timeout=args.request_timeout)
-        else:
-            host, port = parse_hostport(args.iut_tcp)
-            iut = TcpIut(host, port, request_timeout=args.request_timeout)
-    except ValueError as exc:
-        raise CliError(f"{'--iut' if args.iut is not None else '--iut-tcp'}: {exc}") from None
+    iut = _iut_from_args(args)
     try:
         iut.start()
     except IutFailure as exc:
@@ -495,7 +491,7 @@ def run_mutate(args: argparse.Namespace) -> int:
 def run_replay(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from conformance.adapter import IutFailure, ProcessIut, TcpIut, parse_hostport
+    from conformance.adapter import IutFailure
     from conformance.fuzz import ReproducerError, load_reproducer, replay_differential
 
     if args.request_timeout <= 0:
@@ -504,14 +500,7 @@ def run_replay(args: argparse.Namespace) -> int:
         load_reproducer(Path(args.file))
     except ReproducerError as exc:
         raise CliError(str(exc)) from None
-    try:
-        if args.iut is not None:
-            iut: Any = ProcessIut(args.iut, request_timeout=args.request_timeout)
-        else:
-            host, port = parse_hostport(args.iut_tcp)
-            iut = TcpIut(host, port, request_timeout=args.request_timeout)
-    except ValueError as exc:
-        raise CliError(f"{'--iut' if args.iut is not None else '--iut-tcp'}: {exc}") from None
+    iut = _iut_from_args(args)
     try:
         records = replay_differential(Path(args.file), iut)
     except IutFailure as exc:
