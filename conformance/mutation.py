@@ -86,8 +86,16 @@ SCOPE: dict[str, tuple[str, ...]] = {
     "v2vproto.station.replay": (),
     "v2vproto.station.sequence": (),
     "v2vproto.station.transactions": ("TransactionInfo.authoritative",),
+    # the ordered receive checks [RCV-020]: check_names/replace_check/
+    # select_checks build the table (faulty IUTs, `v2v verify`), no request
+    # reaches them with a decision to make
+    "v2vproto.station.checks": ("check_names", "replace_check", "select_checks"),
+    "v2vproto.station.hazard": (),
+    "v2vproto.station.scheduler": (),
     # describe() is for `v2v decode`; the certificate memo is a parse cache
     "v2vproto.security.envelope": ("*.describe", "_remember_certificate"),
+    # the strict canonical COER reader of envelopes and certificates [SEC-001]
+    "v2vproto.security._coer": (),
     "v2vproto.security.certificates": ("issue_certificate", "group_permissions", "*.to_json", "*.summary", "*.describe"),
     # verify_frame is `v2v verify`'s (the station authenticates in its own pipeline)
     "v2vproto.security.trust": ("TrustStore.from_directory", "TrustStore.from_pki", "*load*", "TrustStore.verify_frame"),
