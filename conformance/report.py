@@ -199,15 +199,18 @@ def print_summary(run: RunResult, console: Console, *, show_passed: bool = False
         for r in sorted(attention, key=lambda r: (WORST_FIRST.index(r.verdict), r.case_id)):
             table.add_row(r.case_id, f"[{_STYLE[r.verdict]}]{r.verdict.value}[/]", ", ".join(r.violated or r.rules), r.message or r.description)
         console.print(table)
-    fam = Table(title="by family")
-    fam.add_column("family")
-    for v in WORST_FIRST:
-        fam.add_column(v.value, justify="right")
     by_family: dict[str, dict[Verdict, int]] = defaultdict(lambda: defaultdict(int))
     for r in run.results:
         by_family[r.family][r.verdict] += 1
+    # only the verdicts this run has (the JSON report carries every count):
+    # seven columns do not fit 80 columns beside the family names
+    shown = [v for v in WORST_FIRST if any(c[v] for c in by_family.values())]
+    fam = Table(title="by family")
+    fam.add_column("family", no_wrap=True)
+    for v in shown:
+        fam.add_column(v.value, justify="right", no_wrap=True)
     for family, c in by_family.items():
-        fam.add_row(family, *[str(c[v]) if c[v] else "" for v in WORST_FIRST])
+        fam.add_row(family, *[str(c[v]) if c[v] else "" for v in shown])
     console.print(fam)
     counts = run.counts()
     parts = [f"[{_STYLE[v]}]{counts[v.value]} {v.value}[/]" for v in WORST_FIRST if counts[v.value]]

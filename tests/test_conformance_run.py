@@ -44,6 +44,16 @@ def test_reference_iut_passes_every_case_and_exits_0(reference_run):
     assert "Traceback" not in proc.stderr
 
 
+def test_the_family_summary_shows_every_family_name_whole_in_80_columns(reference_run):
+    # the subprocess's stdout is not a terminal: rich lays it out in 80 columns
+    proc, _, _ = reference_run
+    table = proc.stdout[proc.stdout.index("by family"):]
+    rows = {line.split("│")[1].strip() for line in table.splitlines() if line.startswith("│")}
+    assert rows == {c.family for c in catalog()}
+    assert "INCONCLUSIVE" not in table  # a column no case of this run has is left out
+    assert max(len(line) for line in table.splitlines() if line[:1] in "┏┃┡│└") <= 80
+
+
 def test_junit_is_valid_and_counts_match(reference_run):
     _, d, _ = reference_run
     root = ET.parse(d / "r.xml").getroot()
