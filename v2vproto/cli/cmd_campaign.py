@@ -415,6 +415,10 @@ def run_report(args: argparse.Namespace) -> int:
         err.print(_stale_report_note(stale, len(ok)))
     for p in plots:
         err.print(f"wrote {p}")
+    if args.output and not plots:
+        err.print(f"no figure written to {args.output}: the table has none of the plotted metrics "
+                  "(PRR, latency, deadline misses, the congestion differences, the context gain and awareness, "
+                  "rejections, bad accepts)")
     return int(ExitCode.OK)
 
 
