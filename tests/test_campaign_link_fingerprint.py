@@ -158,3 +158,20 @@ def test_the_link_fingerprint_is_the_documented_hash_of_every_field():
     # a conformance key has no link fingerprint: the link model does not enter its runs
     conf = parse_spec(TINY.replace('duration = 1.0', 'duration = 1.0\ntask = "conformance"') + '[conformance]\niut = "x"\n')
     assert all(c.link_fp == "" and key_link_fingerprint(c.key) is None for c in conf.cells())
+
+
+@pytest.mark.rule("CMP-006")
+@pytest.mark.parametrize("task", ["congestion", "context"])
+def test_the_report_calls_stale_the_rows_of_every_task_that_runs_the_link_model(tmp_path, capsys, monkeypatch, task):
+    scenario = "context-C1" if task == "context" else "crossing"
+    spec = tmp_path / "c.toml"
+    spec.write_text(TINY.replace('name = "tiny-link"', f'name = "tiny-{task}"\ntask = "{task}"')
+                    .replace('["crossing"]', f'["{scenario}"]').replace('density = [150]', 'density = [150]\nfault = ["none"]'))
+    results = str(tmp_path / "r.csv")
+    code, out, err = _run(capsys, "campaign", "run", str(spec), "-o", results, "--workers", "1")
+    assert code == 0, err
+    code, out, _ = _run(capsys, "campaign", "report", results, "--json")
+    assert code == 0 and json.loads(out)["stale_link"] == 0
+    monkeypatch.setitem(calibration.CALIBRATED, "floor_loss", 0.5)  # recalibrated since
+    code, out, _ = _run(capsys, "campaign", "report", results, "--json")
+    assert code == 0 and json.loads(out)["stale_link"] == 2

@@ -32,7 +32,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from .calibration import current_link_fingerprint
-from .spec import key_link_fingerprint, run_key
+from .spec import LINK_TASKS, key_link_fingerprint, run_key
 
 __all__ = [
     "PARAM_COLUMNS",
@@ -364,11 +364,12 @@ def _latest(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 def stale_link(row: Mapping[str, Any], cache: dict[tuple[str, str], str | None] | None = None) -> bool:
-    """Whether a replay row ran with other link-model values than its profile
+    """Whether a row of a task that runs the link model (replay, congestion,
+    context) ran with other link-model values than its profile
     and impairment class have in this toolkit (or carries no fingerprint, or
     names a profile unknown here) [CMP-006].  ``cache`` keeps the current
     fingerprints over the rows of one table."""
-    if row.get("task") != "replay":
+    if row.get("task") not in LINK_TASKS:
         return False
     which = (str(row.get("link")), str(row.get("impairment")))
     if cache is None:

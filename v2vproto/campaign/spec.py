@@ -109,7 +109,7 @@ class Cell:
     link_fp: str = field(default="", init=False)
 
     def __post_init__(self) -> None:
-        if self.task in ("replay", "congestion", "context"):
+        if self.task in LINK_TASKS:
             fp = link_fingerprint(cell_link_model(self.link, self.impairment))
             object.__setattr__(self, "link_fp", fp)
 
@@ -164,6 +164,10 @@ class Cell:
             "link": self.link,
         }
 
+
+#: The tasks that run the link model, so whose cell keys carry its
+#: fingerprint [CMP-006].
+LINK_TASKS = ("replay", "congestion", "context")
 
 #: Where a key's link fingerprint is: right after the profile name.
 _LINK_PART_INDEX = 10
