@@ -222,7 +222,7 @@ def security_family(env: Environment) -> Iterator[Case]:
     yield _case("TRU-005-e", F, ("TRU-005", "RCV-008", "GEN-003"), "a forged PROPOSE creates no transaction", [rx(flip(coord, payload_at + 12), t, "PROPOSE with one bit flipped"), query("transactions", t)], RX_ALL)
     yield _case("SEC-011-a", F, ("SEC-011", "SEC-005"), "the signature covers tbsData as received, not a re-encoding", [rx(_with_header_extra(env, env.beacon_value(OPERATOR, t, 1), OPERATOR, t), t, "beacon whose header also carries p2pcdLearningRequest"), query("neighbors", t)])
     yield _case("SEC-023-a", F, ("SEC-023", "TRU-001"), "a self-signed frame is CERTIFICATE_NOT_FOUND", [rx(env.beacon(OPERATOR, t, 1, signer="self"), t, "beacon with signer self"), query("neighbors", t)])
-    yield _case("TRU-001-a", F, ("TRU-001", "SEC-031"), "a digest naming no known certificate is CERTIFICATE_NOT_FOUND", [rx(env.beacon(PEER2, t, 1), t, "digest-signed beacon of 1004, whose ticket the IUT does not know")])
+    yield _case("TRU-001-a", F, ("TRU-001", "SEC-031"), "a digest naming no known certificate is CERTIFICATE_NOT_FOUND", [rx(env.beacon(PEER2, t, 1), t, "digest-signed beacon of 1004, whose ticket the IUT does not know"), query("neighbors", t)])
     yield _case(
         "SEC-031-a",
         F,
@@ -232,23 +232,24 @@ def security_family(env: Environment) -> Iterator[Case]:
             pre(env.beacon(PEER2, t, 1), t, "digest-signed beacon of unknown 1004"),
             rx(env.beacon(PEER2, t + 100 * MS, 2, signer="certificate"), t + 100 * MS, "certificate-signed beacon of 1004"),
             rx(env.beacon(PEER2, t + 200 * MS, 3), t + 200 * MS, "digest-signed beacon of 1004 again"),
+            query("neighbors", t + 200 * MS, "1004 heard, from its latest beacon"),
         ],
     )
     yield _case("TRU-002-a", F, ("TRU-002", "PKI-021", "PKI-020"), "a ticket under an untrusted root is rejected", [rx(env.sign(env.beacon_value(OPERATOR, t, 1), OPERATOR, t, signer="certificate", rogue=True), t, "beacon of 1002 signed by a ticket of a rogue root"), query("neighbors", t)])
     cf = env.beacon(OPERATOR, t, 1, signer="certificate")
     yield _case("PKI-023-a", F, ("PKI-023", "TRU-002", "PKI-020"), "a carried ticket whose issuer signature is broken is rejected", [rx(flip(cf, len(cf) - 67), t, "certificate-signed beacon, one bit of the ticket's signature flipped"), query("neighbors", t)])
-    yield _case("TRU-003-a", F, ("TRU-003", "PKI-024", "TIM-004"), "a ticket expired at the generation time is CERTIFICATE_EXPIRED", [rx(env.beacon(EXPIRED_ID, t, 1), t, "beacon of 1005, ticket expired 2025")])
-    yield _case("TRU-003-b", F, ("TRU-003", "PKI-024"), "a ticket not yet valid is CERTIFICATE_NOT_YET_VALID", [rx(env.beacon(FUTURE_ID, t, 1), t, "beacon of 1006, ticket valid from 2027")])
+    yield _case("TRU-003-a", F, ("TRU-003", "PKI-024", "TIM-004"), "a ticket expired at the generation time is CERTIFICATE_EXPIRED", [rx(env.beacon(EXPIRED_ID, t, 1), t, "beacon of 1005, ticket expired 2025"), query("neighbors", t)])
+    yield _case("TRU-003-b", F, ("TRU-003", "PKI-024"), "a ticket not yet valid is CERTIFICATE_NOT_YET_VALID", [rx(env.beacon(FUTURE_ID, t, 1), t, "beacon of 1006, ticket valid from 2027"), query("neighbors", t)])
     yield _case("RCV-004-a", F, ("RCV-004", "SEC-005"), "a header without generationTime is INVALID_INPUT", [rx(env.sign_header(env.beacon_value(OPERATOR, t, 1), OPERATOR, {"psid": env.main.psid}), t, "header with psid only"), query("neighbors", t)])
-    yield _case("RCV-001-a", F, ("RCV-001", "RCV-006"), "relevance is checked before the signature: a stale forged frame is too old", [rx(flip(env.beacon(OPERATOR, t, 1, validityMs=5000), 30), t + 2 * S, "forged beacon, 2 s old")])
-    yield _case("RCV-001-b", F, ("RCV-001",), "the PSID is checked before the signer: unknown signer under another PSID is UNAUTHORIZED_PSID", [rx(env.sign(env.beacon_value(PEER2, t, 1), PEER2, t, psid=0x20), t, "beacon of unknown 1004 under PSID 0x20")])
-    yield _case("RCV-003-a", F, ("RCV-003", "SEC-040"), "another PSID is UNAUTHORIZED_PSID", [rx(env.sign(env.beacon_value(OPERATOR, t, 1), OPERATOR, t, psid=0x20), t, "beacon under PSID 0x20")])
+    yield _case("RCV-001-a", F, ("RCV-001", "RCV-006"), "relevance is checked before the signature: a stale forged frame is too old", [rx(flip(env.beacon(OPERATOR, t, 1, validityMs=5000), 30), t + 2 * S, "forged beacon, 2 s old"), query("neighbors", t + 2 * S)])
+    yield _case("RCV-001-b", F, ("RCV-001",), "the PSID is checked before the signer: unknown signer under another PSID is UNAUTHORIZED_PSID", [rx(env.sign(env.beacon_value(PEER2, t, 1), PEER2, t, psid=0x20), t, "beacon of unknown 1004 under PSID 0x20"), query("neighbors", t)])
+    yield _case("RCV-003-a", F, ("RCV-003", "SEC-040"), "another PSID is UNAUTHORIZED_PSID", [rx(env.sign(env.beacon_value(OPERATOR, t, 1), OPERATOR, t, psid=0x20), t, "beacon under PSID 0x20"), query("neighbors", t)])
     yield _case("TRU-006-a", F, ("TRU-006", "MSG-011", "PKI-003"), "a beacon naming another station than its ticket's is STATION_CERTIFICATE_MISMATCH", [rx(env.beacon(PEER, t, 1, signer_id=OPERATOR), t, "beacon of 1003 signed with 1002's ticket"), query("neighbors", t)])
     rx_c = RX_ALL
     yield _case("TRU-007-a", F, ("TRU-007", "PKI-011"), "PRIORITY from a ticket without it is FUNCTION_NOT_PERMITTED_BY_SSP", [rx(env.coordination("propose", PEER, t, 1, function="priority", participants=(PEER, IUT_ID)), t, "PRIORITY PROPOSE of basic 1003"), query("transactions", t)], rx_c)
     yield _case("TRU-007-b", F, ("TRU-007", "PKI-010"), "PRIORITY from an operator ticket is ACCEPTed", [rx(env.coordination("propose", OPERATOR, t, 1, function="priority"), t, "PRIORITY PROPOSE of operator 1002"), query("transactions", t)], rx_c)
-    yield _case("TRU-007-c", F, ("TRU-007", "PKI-011"), "CONTINGENCY from a ticket without it is FUNCTION_NOT_PERMITTED_BY_SSP", [rx(env.coordination("propose", PEER, t, 1, function="contingency", participants=(PEER, IUT_ID)), t, "CONTINGENCY PROPOSE of basic 1003")], rx_c)
-    yield _case("PKI-022-a", F, ("PKI-022", "TRU-002"), "a ticket whose SSP is outside its CA's range is INCONSISTENT_CHAIN_PERMISSIONS", [rx(env.coordination("propose", BAD_SSP_ID, t, 1, participants=(BAD_SSP_ID, IUT_ID)), t, "yieldPass PROPOSE of 1007 (SSP version 2)")], rx_c)
+    yield _case("TRU-007-c", F, ("TRU-007", "PKI-011"), "CONTINGENCY from a ticket without it is FUNCTION_NOT_PERMITTED_BY_SSP", [rx(env.coordination("propose", PEER, t, 1, function="contingency", participants=(PEER, IUT_ID)), t, "CONTINGENCY PROPOSE of basic 1003"), query("transactions", t)], rx_c)
+    yield _case("PKI-022-a", F, ("PKI-022", "TRU-002"), "a ticket whose SSP is outside its CA's range is INCONSISTENT_CHAIN_PERMISSIONS", [rx(env.coordination("propose", BAD_SSP_ID, t, 1, participants=(BAD_SSP_ID, IUT_ID)), t, "yieldPass PROPOSE of 1007 (SSP version 2)"), query("transactions", t)], rx_c)
     yield _case("TRU-007-d", F, ("TRU-007", "PKI-010"), "a ticket whose SSP grants no function may not propose", [rx(env.coordination("propose", NO_FUNCTION_ID, t, 1, participants=(NO_FUNCTION_ID, IUT_ID)), t, "yieldPass PROPOSE of 1008 (SSP 01 00)"), query("transactions", t)], rx_c)
     # tickets of the wide PKI: their chains validate (the CA may issue other
     # PSIDs, and SSPs of any version for ours), so the PSID permission and the
@@ -286,29 +287,41 @@ def security_family(env: Environment) -> Iterator[Case]:
 def relevance_family(env: Environment) -> Iterator[Case]:
     F = "relevance"
     t = T0
-    yield _case("RLV-001-a", F, ("RLV-001",), "a beacon 50 ms in the future (within tolerance) is ACCEPTed", [rx(env.beacon(OPERATOR, t + 50 * MS, 1), t, "generated 50 ms after the receive time")])
+    yield _case("RLV-001-a", F, ("RLV-001",), "a beacon 50 ms in the future (within tolerance) is ACCEPTed", [rx(env.beacon(OPERATOR, t + 50 * MS, 1), t, "generated 50 ms after the receive time"), query("neighbors", t)])
     yield _case("RLV-001-b", F, ("RLV-001",), "a beacon 200 ms in the future is GENERATION_TIME_TOO_FAR_IN_FUTURE", [rx(env.beacon(OPERATOR, t + 200 * MS, 1), t, "generated 200 ms after the receive time"), query("neighbors", t)])
     yield _case("RLV-001-c", F, ("RLV-001",), "a beacon 4 s in the future is GENERATION_TIME_TOO_FAR_IN_FUTURE", [rx(env.beacon(OPERATOR, t + 4 * S, 1), t, "generated 4 s after the receive time"), query("neighbors", t)])
     yield _case("RLV-001-d", F, ("RLV-001",), "a coordination message 1 s in the future is rejected", [rx(env.coordination("propose", OPERATOR, t + S, 1), t, "PROPOSE generated 1 s after the receive time"), query("transactions", t)], RX_ALL)
     yield _case("RLV-002-a", F, ("RLV-002", "DEG-001"), "a beacon 900 ms old is authentic but stale: DEGRADE", [rx(env.beacon(OPERATOR, t, 1), t + 900 * MS, "received 900 ms after generation"), query("neighbors", t + 900 * MS)])
     yield _case("RLV-002-b", F, ("RLV-002",), "a beacon 1.1 s old is GENERATION_TIME_TOO_FAR_IN_PAST", [rx(env.beacon(OPERATOR, t, 1, validityMs=2000), t + 1100 * MS, "received 1.1 s after generation"), query("neighbors", t + 1100 * MS)])
     yield _case("RLV-002-c", F, ("RLV-002",), "a beacon 10 s old is GENERATION_TIME_TOO_FAR_IN_PAST", [rx(env.beacon(OPERATOR, t, 1, validityMs=20000), t + 10 * S, "received 10 s after generation"), query("neighbors", t + 10 * S)])
-    yield _case("RLV-002-d", F, ("RLV-002", "DEG-001"), "a PROPOSE 1.5 s old is within the coordination maximum age: DEGRADE", [rx(env.coordination("propose", OPERATOR, t, 1), t + 1500 * MS, "received 1.5 s after generation"), query("transactions", t + 1500 * MS)], RX_ALL)
+    yield _case(
+        "RLV-002-d",
+        F,
+        ("RLV-002", "DEG-001", "LIF-005"),
+        "a PROPOSE 1.5 s old is within the coordination maximum age: DEGRADE, and it expires at the next timer",
+        [
+            rx(env.coordination("propose", OPERATOR, t, 1), t + 1500 * MS, "received 1.5 s after generation"),
+            query("transactions", t + 1500 * MS, "accepted: proposed until a timer runs"),
+            tick(t + 1500 * MS, "the next timer: older than the proposal timeout, it expires [LIF-005]"),
+            query("transactions", t + 1500 * MS, "expired"),
+        ],
+        RX_ALL + ("timers",),
+    )
     yield _case("RLV-002-e", F, ("RLV-002",), "a PROPOSE 2.5 s old is GENERATION_TIME_TOO_FAR_IN_PAST", [rx(env.coordination("propose", OPERATOR, t, 1), t + 2500 * MS, "received 2.5 s after generation"), query("transactions", t + 2500 * MS)], RX_ALL)
-    yield _case("RLV-003-a", F, ("RLV-003",), "a header expiryTime in the past is EXPIRY_TIME_IN_PAST", [rx(env.sign(env.beacon_value(OPERATOR, t, 1), OPERATOR, t, expiry_time=t + 100 * MS), t + 150 * MS, "header expiry 100 ms after generation, received at 150 ms")])
-    yield _case("RLV-004-b", F, ("RLV-004", "SEC-005"), "a header expiryTime equal to generationTime is EXPIRY_TIME_BEFORE_GENERATION_TIME", [rx(env.sign_header(env.beacon_value(OPERATOR, t, 1), OPERATOR, {"psid": env.main.psid, "generationTime": t, "expiryTime": t}), t, "expiryTime = generationTime")])
+    yield _case("RLV-003-a", F, ("RLV-003",), "a header expiryTime in the past is EXPIRY_TIME_IN_PAST", [rx(env.sign(env.beacon_value(OPERATOR, t, 1), OPERATOR, t, expiry_time=t + 100 * MS), t + 150 * MS, "header expiry 100 ms after generation, received at 150 ms"), query("neighbors", t + 150 * MS)])
+    yield _case("RLV-004-b", F, ("RLV-004", "SEC-005"), "a header expiryTime equal to generationTime is EXPIRY_TIME_BEFORE_GENERATION_TIME", [rx(env.sign_header(env.beacon_value(OPERATOR, t, 1), OPERATOR, {"psid": env.main.psid, "generationTime": t, "expiryTime": t}), t, "expiryTime = generationTime"), query("neighbors", t)])
     yield _case(
         "RCV-010-a",
         F,
         ("RCV-010", "IUT-005"),
         "station time never runs backwards: a later request with an earlier time uses the latest clock",
-        [pre(env.beacon(PEER, t + 1500 * MS, 1), t + 1500 * MS, "a beacon of 1003 at t+1.5 s"), rx(env.beacon(OPERATOR, t, 1, validityMs=5000), t, "a beacon of 1002 generated at t, delivered with time t")],
+        [pre(env.beacon(PEER, t + 1500 * MS, 1), t + 1500 * MS, "a beacon of 1003 at t+1.5 s"), rx(env.beacon(OPERATOR, t, 1, validityMs=5000), t, "a beacon of 1002 generated at t, delivered with time t"), query("neighbors", t + 1500 * MS)],
     )
     kind, body = env.coordination_value("propose", OPERATOR, t, 1)
     body["validity"] = {"notBefore": t // MS - 5000, "notAfter": t // MS - 1000}
-    yield _case("RLV-004-a", F, ("RLV-004",), "a validity window ending before generation is EXPIRY_TIME_BEFORE_GENERATION_TIME", [rx(env.sign((kind, body), OPERATOR, t), t, "PROPOSE whose window ended 1 s before it was generated")], RX_ALL)
+    yield _case("RLV-004-a", F, ("RLV-004",), "a validity window ending before generation is EXPIRY_TIME_BEFORE_GENERATION_TIME", [rx(env.sign((kind, body), OPERATOR, t), t, "PROPOSE whose window ended 1 s before it was generated"), query("transactions", t)], RX_ALL)
     yield _case("RLV-005-a", F, ("RLV-005",), "a beacon past its validityMs is EXPIRY_TIME_IN_PAST", [rx(env.beacon(OPERATOR, t, 1, validityMs=100), t + 200 * MS, "validityMs 100, received 200 ms after generation"), query("neighbors", t + 200 * MS)])
-    yield _case("RLV-005-b", F, ("RLV-005",), "a PROPOSE received after its validity window is EXPIRY_TIME_IN_PAST", [rx(env.coordination("propose", OPERATOR, t, 1, validity_ms=500), t + 1000 * MS, "PROPOSE with a 500 ms window, received 1 s later")], RX_ALL)
+    yield _case("RLV-005-b", F, ("RLV-005",), "a PROPOSE received after its validity window is EXPIRY_TIME_IN_PAST", [rx(env.coordination("propose", OPERATOR, t, 1, validity_ms=500), t + 1000 * MS, "PROPOSE with a 500 ms window, received 1 s later"), query("transactions", t + 1000 * MS)], RX_ALL)
 
 
 # -- replay, duplicate, reorder, sequence ----------------------------------------------------------
@@ -318,7 +331,7 @@ def replay_family(env: Environment) -> Iterator[Case]:
     F = "replay"
     t = T0
     b1 = env.beacon(OPERATOR, t, 1)
-    yield _case("RPL-001-a", F, ("RPL-001",), "a beacon received twice: the copy is REPLAYED_SPDU", [pre(b1, t, "beacon"), rx(b1, t + 50 * MS, "the same frame 50 ms later")])
+    yield _case("RPL-001-a", F, ("RPL-001",), "a beacon received twice: the copy is REPLAYED_SPDU", [pre(b1, t, "beacon"), rx(b1, t + 50 * MS, "the same frame 50 ms later"), query("neighbors", t + 50 * MS)])
     yield _case("RPL-001-b", F, ("RPL-001",), "a duplicate delivered at the same instant is REPLAYED_SPDU", [pre(b1, t, "beacon"), rx(b1, t, "the same frame at the same time")])
     p = env.coordination("propose", OPERATOR, t, 1)
     yield _case("RPL-001-c", F, ("RPL-001",), "a PROPOSE replayed 1.5 s later (still fresh) is REPLAYED_SPDU", [pre(p, t, "PROPOSE"), rx(p, t + 1500 * MS, "the same PROPOSE 1.5 s later"), query("transactions", t + 1500 * MS)], RX_ALL)
@@ -333,7 +346,7 @@ def replay_family(env: Environment) -> Iterator[Case]:
         RX_ALL,
     )
     yield _case("RPL-002-a", F, ("RPL-002", "TRU-005"), "a forged copy first does not make the genuine frame a replay", [pre(flip(b1, 30), t, "forged copy of the beacon"), rx(b1, t + 10 * MS, "the genuine beacon"), query("neighbors", t + 10 * MS)])
-    yield _case("RPL-002-b", F, ("RPL-002", "RCV-006"), "the replay check comes before the signature: a re-signed-looking copy is REPLAYED_SPDU", [pre(b1, t, "beacon"), rx(flip(b1, len(b1) - 1), t + 20 * MS, "the same frame with a flipped signature bit")])
+    yield _case("RPL-002-b", F, ("RPL-002", "RCV-006"), "the replay check comes before the signature: a re-signed-looking copy is REPLAYED_SPDU", [pre(b1, t, "beacon"), rx(flip(b1, len(b1) - 1), t + 20 * MS, "the same frame with a flipped signature bit"), query("neighbors", t + 20 * MS)])
     early = env.coordination("commit", PEER, t + 20 * MS, 1, initiator=OPERATOR, participants=(OPERATOR, PEER))
     yield _case(
         "RPL-002-c",
@@ -354,7 +367,7 @@ def replay_family(env: Environment) -> Iterator[Case]:
         F,
         ("RPL-004",),
         "with 4 replay keys per sender, a key dropped from memory is still refused (floor)",
-        tuple([pre(f, t + i * 10 * MS, f"beacon seq {i + 1}") for i, f in enumerate(many)] + [rx(many[0], t + 200 * MS, "beacon seq 1 again")]),
+        tuple([pre(f, t + i * 10 * MS, f"beacon seq {i + 1}") for i, f in enumerate(many)] + [rx(many[0], t + 200 * MS, "beacon seq 1 again"), query("neighbors", t + 200 * MS)]),
         ("rx.beacon",),
         {"replay_per_sender": 4},
     )
@@ -399,7 +412,7 @@ def replay_family(env: Environment) -> Iterator[Case]:
         F,
         ("SEQ-002",),
         "a coordination message repeating the last sequence number (new time) is SEQUENCE_REGRESSION",
-        [pre(env.coordination("propose", OPERATOR, t, 5), t, "PROPOSE seq 5"), rx(env.coordination("abort", OPERATOR, t + 100 * MS, 5), t + 100 * MS, "ABORT seq 5")],
+        [pre(env.coordination("propose", OPERATOR, t, 5), t, "PROPOSE seq 5"), rx(env.coordination("abort", OPERATOR, t + 100 * MS, 5), t + 100 * MS, "ABORT seq 5"), query("transactions", t + 100 * MS)],
         RX_ALL,
     )
 
@@ -491,7 +504,7 @@ def lifecycle_family(env: Environment) -> Iterator[Case]:
         F,
         ("LIF-006",),
         "a COMMIT after the proposal expired is TRANSACTION_EXPIRED",
-        [pre(P(), t, "PROPOSE 1002 -> 1003"), tick(t + 1100 * MS, "the proposal times out", "preamble"), rx(by("commit", PEER, t + 1200 * MS, 1), t + 1200 * MS, "late COMMIT by 1003")],
+        [pre(P(), t, "PROPOSE 1002 -> 1003"), tick(t + 1100 * MS, "the proposal times out", "preamble"), rx(by("commit", PEER, t + 1200 * MS, 1), t + 1200 * MS, "late COMMIT by 1003"), query("transactions", t + 1200 * MS)],
         TR,
     )
     yield _case(

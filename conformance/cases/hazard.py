@@ -17,7 +17,7 @@ from typing import Any
 
 from ..model import Case
 from .env import MS, NO_FUNCTION_ID, OPERATOR, PEER, PEER2, S, T0, Environment
-from .families import RX_ALL, _case, flip, pre, rx
+from .families import RX_ALL, _case, flip, pre, query, rx
 
 __all__ = ["hazard_family"]
 
@@ -55,7 +55,8 @@ def hazard_family(env: Environment) -> Iterator[Case]:
     intro = pre(env.beacon(PEER2, t - 10 * MS, 1, signer="certificate"), t - 10 * MS, "1004 introduces its ticket")
 
     yield _case("HAZ-011-a", F, ("HAZ-011", "HAZ-003", "HAZ-005"), "a fresh relay of an operator's hazard the IUT never heard is ACCEPTed",
-                [rx(relay(appear, PEER, t + 800 * MS, 1), t + 800 * MS, "1003 relays 1002's hazard")], RX_ALL)
+                [rx(relay(appear, PEER, t + 800 * MS, 1), t + 800 * MS, "1003 relays 1002's hazard"),
+                 query("transactions", t + 800 * MS, "a relay opens no transaction [HAZ-003]")], RX_ALL)
     yield _case("HAZ-011-b", F, ("HAZ-011", "DEG-001"), "a relay received after the tactical deadline is DEGRADEd, not refused",
                 [rx(relay(appear, PEER, t + 800 * MS, 1), t + 1200 * MS, "the relay arrives 400 ms after it was sent")], RX_ALL)
     yield _case("HAZ-009-a", F, ("HAZ-009", "HAZ-012"), "a relay of a hazard revision received directly before is REPLAYED_SPDU",
