@@ -33,6 +33,9 @@ from .wsmp import wsmp_family  # noqa: E402
 FAMILIES["pinning"] = pinning_family
 FAMILIES["coverage"] = coverage_family
 FAMILIES["wsmp"] = wsmp_family
+from .audit import audit_family  # noqa: E402
+
+FAMILIES["audit"] = audit_family  # orders the expectation audit pinned (2026-12-16)
 
 __all__ = ["FAMILIES", "catalog", "configure_for", "configure_for_receiver", "coverage", "oracle_answers", "tx_checker"]
 

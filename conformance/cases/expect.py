@@ -126,7 +126,9 @@ def missing_expectations(cases: list[Case], table: dict[str, tuple[str, ...]]) -
 
 
 def _emit(families: list[str]) -> int:
-    """Print EXPECTED lines (the oracle's answers) for cases of ``families``."""
+    """Print EXPECTED lines (the oracle's answers) for cases of ``families``:
+    a draft only, each line to be checked against the spec before it is
+    pasted (an unchecked line only echoes the oracle)."""
     from . import FAMILIES, oracle_answers
     from .env import environment
 

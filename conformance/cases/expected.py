@@ -2,12 +2,43 @@
 own (``Step.expect``): per case ID, one line per step, in the grammar of
 :mod:`conformance.cases.expect`.
 
-Each line was reviewed against the spec rule of its case when it was written
-down (a tampered frame is a REJECT with the rule's reason, a replay is
-REPLAYED_SPDU, a stale authentic beacon a DEGRADE with advisory authority,
-...).  The catalog refuses to build when the reference oracle's answer
-differs from a line here: change the line only with the spec in hand.
-New cases state ``expect=`` on their steps instead.
+How these lines were made.  They were *generated* from the reference
+oracle's answers (``python -m conformance.cases.expect FAMILY``) when
+explicit expectations were merged, so at first they only echoed the oracle:
+they were not reviewed against the spec then, whatever an earlier version
+of this header said.
+
+How they were checked.  An independent audit against the spec on 2026-12-16
+(issue 15 item 3, engineer "review") re-derived each line from the spec
+rule its case names, from the spec text alone, for the 200 cases here: step
+by step for the codec, security, canonical, relevance, replay, lifecycle,
+degrade, belief, hazard, transmit and congestion cases (186 cases, the
+congestion budgets recomputed from the frames' sizes); for the 14 scenario
+and scenario-family traces, by their ground-truth labels and by recomputing
+relevance, the tactical deadline and duplicates from the spec's numbers for
+every received frame, not frame by frame.  No line disagreed with the spec
+in verdict, reason or authority, and no reference bug was found.  Five
+answers held only by an order of checks the spec did not state (RLV-004-a:
+the payload's RLV-004 before RLV-005; LIF-003-a, LIF-003-b: NOT_A_PARTICIPANT
+before the proposal's terms of LIF-010; RPL-002-c: the replay key recorded
+at station binding, which RCV-001 step 14 contradicted; RLV-002-d: a query
+runs no timers); the spec now states each (station.md RCV-001, LIF-001,
+SEQ-003; iut-protocol.md IUT-016) and the *audit* family
+(:mod:`conformance.cases.audit`) tests each order where two rules apply.
+
+What the audit changed here.  Lines were added, none altered: 22 cases whose
+rule implies a table state but which did not read it now end with a query
+stating it (the reference's answer agreed each time): TRU-001-a, SEC-031-a,
+TRU-003-a, TRU-003-b, RCV-001-a, RCV-001-b, RCV-003-a, TRU-007-c, PKI-022-a,
+RLV-001-a, RLV-003-a, RLV-004-b, RCV-010-a, RLV-004-a, RLV-005-b, RPL-001-a,
+RPL-002-b, RPL-004-a, SEQ-002-b, LIF-006-b, HAZ-011-a (a relay opens no
+transaction), and RLV-002-d (also a tick: the stale PROPOSE expires at the
+next timer, LIF-005).
+
+The catalog refuses to build when the reference oracle's answer differs
+from a line here: change a line only with the spec in hand, never by
+pasting the oracle's answer.  New cases state ``expect=`` on their steps
+instead.
 """
 
 from __future__ import annotations

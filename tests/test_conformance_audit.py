@@ -1,0 +1,118 @@
+"""The audit family (conformance/cases/audit.py): each case pins an order of
+checks the spec states (station.md RCV-001 steps 4 and 10, LIF-001, SEQ-003,
+SEQ-004), so the reference passes it and an implementation that takes the
+other order fails it, through the public runner."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pytest
+
+from conformance.adapter import LocalIut
+from conformance.cases import catalog, configure_for, tx_checker
+from conformance.faulty import _station_iut
+from conformance.iut import ReferenceIut
+from conformance.model import Verdict
+from conformance.runner import run_cases, select_cases
+from v2vproto.reasons import Reason
+from v2vproto.errors import RuleError
+from v2vproto.station import ReferenceStation
+from v2vproto.station.checks import RECEIVE_CHECKS, Check, Frame, check_names, plan_transition, replace_check
+from v2vproto.station.lifecycle import TxState
+from v2vproto.station.sequence import SequenceTracker
+
+AUDIT = [c for c in catalog() if c.family == "audit"]
+
+
+def _moved(name: str, after: str) -> tuple[Check, ...]:
+    """The receive checks with ``name`` moved to just after ``after``."""
+    checks = [c for c in RECEIVE_CHECKS if c.name != name]
+    moving = next(c for c in RECEIVE_CHECKS if c.name == name)
+    checks.insert(check_names(checks).index(after) + 1, moving)
+    return tuple(checks)
+
+
+def _expired_first(st: ReferenceStation, f: Frame, now: int) -> None:
+    # the other order: TRANSACTION_EXPIRED before NOT_A_PARTICIPANT
+    if f.kind == "coordination":
+        tx = st._tx.get((f.body["initiator"], f.body["transactionId"]))  # type: ignore[index]
+        if tx is not None and tx.state is TxState.EXPIRED:
+            raise RuleError(Reason.TRANSACTION_EXPIRED, "LIF-006", "expired")
+        f.plan = plan = plan_transition(st, f.body, f.sender)  # type: ignore[arg-type]
+        f.tx = plan[0]
+
+
+def _terms_first(st: ReferenceStation, f: Frame, now: int) -> None:
+    # the other order: the proposal's terms [LIF-010] before the table
+    if f.kind == "coordination":
+        body = f.body
+        tx = st._tx.get((body["initiator"], body["transactionId"]))  # type: ignore[index]
+        if tx is not None and (window := body["validity"]) and (window["notAfter"] + 1) * 1000 != tx.not_after:
+            raise RuleError(Reason.INCONSISTENT_PAYLOAD, "LIF-010", "terms differ")
+        f.plan = plan = plan_transition(st, body, f.sender)  # type: ignore[arg-type]
+        f.tx = plan[0]
+
+
+class _ForgetsWithNeighbor(ReferenceStation):
+    """The other reading of SEQ-003: no neighbor entry, no beacon sequence memory."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        station = self
+
+        class _Tracker(SequenceTracker):
+            def beacon_is_newer(self, sender: int, seq: int, generation_time: int) -> bool:
+                if sender not in station.neighbors():
+                    return True
+                return super().beacon_is_newer(sender, seq, generation_time)
+
+        self._seq = _Tracker(self.config.us.sequence_memory, self.config.max_senders)
+
+
+class _NeverForgets(ReferenceStation):
+    """A sequence memory that is never forgotten [SEQ-004]."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+
+        class _Tracker(SequenceTracker):
+            def purge(self, now: int) -> None:
+                return None
+
+        self._seq = _Tracker(self.config.us.sequence_memory, self.config.max_senders)
+
+
+OTHER_ORDER = {
+    "RLV-004-z": _station_iut(ReferenceStation, "rlv003-first", _moved("header-expiry-order", after="header-expiry")),
+    "LIF-003-z": _station_iut(ReferenceStation, "expired-first", replace_check(RECEIVE_CHECKS, "lifecycle", _expired_first)),
+    "LIF-010-z": _station_iut(ReferenceStation, "terms-first", replace_check(RECEIVE_CHECKS, "lifecycle", _terms_first)),
+    "SEQ-004-z": _station_iut(_ForgetsWithNeighbor, "forgets-with-neighbor"),
+    "SEQ-004-y": _station_iut(_NeverForgets, "never-forgets"),
+    "RPL-002-z": _station_iut(ReferenceStation, "records-after-ssp", _moved("replay-record", after="ssp")),
+}
+
+
+def _run(cases: list[Any], factory: Any, strict: bool = True) -> dict[str, Any]:
+    run = run_cases(cases, LocalIut(factory), configure=configure_for, tx_checker=tx_checker, strict=strict)
+    return {r.case_id: r for r in run.results}
+
+
+def test_every_audit_case_states_its_answers_and_has_an_other_order():
+    assert sorted(c.id for c in AUDIT) == sorted(OTHER_ORDER)
+    for case in AUDIT:
+        assert all(s.expect for s in case.steps), case.id  # stated on the step, from the spec
+
+
+@pytest.mark.rule("RCV-001", "LIF-001", "SEQ-003", "SEQ-004", "RPL-002")
+def test_the_reference_passes_the_audit_cases():
+    results = _run(AUDIT, ReferenceIut)
+    assert {cid: r.verdict for cid, r in results.items()} == {c.id: Verdict.PASS for c in AUDIT}
+
+
+@pytest.mark.rule("RCV-001", "RLV-004", "LIF-001", "LIF-003", "LIF-010", "SEQ-003", "SEQ-004", "RPL-002")
+@pytest.mark.parametrize("cid", sorted(OTHER_ORDER))
+def test_the_other_order_fails_its_case(cid: str):
+    (case,) = select_cases(catalog(), [cid])
+    result = _run([case], OTHER_ORDER[cid])[cid]
+    assert result.verdict is Verdict.FAIL, (cid, result.verdict, result.message)
