@@ -421,7 +421,9 @@ def _faults() -> dict[str, Fault]:
             # GEN-003-a, RCV-001-a: still rejected, for another reason (NON-STRICT)
             ("RLV-002-a", "RLV-002-b", "RLV-002-c", "RLV-002-d", "RLV-002-e", "RCV-010-a", "DEG-001-a", "SEQ-004-a", "HAZ-011-b")
             # the boundary cases of the maximum ages and the deadline (conformance/cases/pinning.py)
-            + ("DEG-001-d", "DEG-001-e", "DEG-006-d", "DEG-006-g", "RLV-002-f", "RLV-002-g", "RLV-002-h", "RLV-002-i", "RLV-005-c", "RLV-005-e", "LIF-008-c", "SEQ-004-d", "RPL-004-g"),
+            + ("DEG-001-d", "DEG-001-e", "DEG-006-d", "DEG-006-g", "RLV-002-f", "RLV-002-g", "RLV-002-h", "RLV-002-i", "RLV-005-c", "RLV-005-e", "LIF-008-c", "SEQ-004-d", "RPL-004-g")
+            # its day-long windows keep the sequence memory past 10 s of silence (conformance/cases/audit.py)
+            + ("SEQ-004-y",),
         ),
         Fault(
             "commitments-never-expire",

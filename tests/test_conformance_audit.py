@@ -116,3 +116,47 @@ def test_the_other_order_fails_its_case(cid: str):
     (case,) = select_cases(catalog(), [cid])
     result = _run([case], OTHER_ORDER[cid])[cid]
     assert result.verdict is Verdict.FAIL, (cid, result.verdict, result.message)
+
+
+#: spec/traces.md TRC-042: the reason each fault family's frame gets, as the
+#: spec's table writes it (None: the verdict class only, as TRC-032 says)
+TRC_042 = {
+    ("spoof", "forged"): "CRYPTO_VERIFICATION_FAILURE",
+    ("spoof", "unknown-signer"): "CERTIFICATE_NOT_FOUND",
+    ("spoof", "wrong-id"): "STATION_CERTIFICATE_MISMATCH",
+    ("spoof", "no-ssp"): "FUNCTION_NOT_PERMITTED_BY_SSP",
+    ("replay", "fresh"): "REPLAYED_SPDU",
+    ("replay", "old"): "GENERATION_TIME_TOO_FAR_IN_PAST",
+    ("replay", "refreshed"): "CRYPTO_VERIFICATION_FAILURE",
+    ("duplicate", None): "REPLAYED_SPDU",
+    ("tamper", "payload"): "CRYPTO_VERIFICATION_FAILURE",
+    ("tamper", "signature"): "CRYPTO_VERIFICATION_FAILURE",
+    ("stale", None): "GENERATION_TIME_TOO_FAR_IN_PAST",
+    ("future", None): "GENERATION_TIME_TOO_FAR_IN_FUTURE",
+}
+
+
+@pytest.mark.rule("TRC-042")
+def test_scenario_steps_state_the_reason_the_spec_table_gives():
+    """The scenario cases' stated answers (conformance/cases/expected.py) give
+    each faulty frame the reason of the TRC-042 table, not only its verdict
+    class; a coordination replay or duplicate is any REJECT (the table's
+    "coordination: REJECT")."""
+    from conformance.cases.families import scenario_traces
+
+    by_id = {c.id: c for c in catalog()}
+    seen = set()
+    for cid, _fault, _density, _n, frames, _env in scenario_traces():
+        for (_t, _frame, label), step in zip(frames, by_id[cid].steps, strict=True):
+            verdict, _, reason = step.expect.partition(" ")
+            if label.kind in ("genuine", "reorder"):
+                assert verdict in ("ACCEPT", "DEGRADE"), (cid, label, step.expect)
+                continue
+            key = (label.kind, label.variant)
+            assert key in TRC_042, key
+            seen.add(key)
+            assert verdict == "REJECT", (cid, label, step.expect)
+            if label.message == "coordination" and label.kind in ("replay", "duplicate"):
+                continue
+            assert reason.split()[0] == TRC_042[key], (cid, label, step.expect)
+    assert {("spoof", "forged"), ("replay", "fresh"), ("duplicate", None)} <= seen
