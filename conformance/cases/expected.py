@@ -14,26 +14,31 @@ rule its case names, from the spec text alone, for the 200 cases here: step
 by step for the codec, security, canonical, relevance, replay, lifecycle,
 degrade, belief, hazard, transmit and congestion cases (186 cases, the
 congestion budgets recomputed from the frames' sizes); for the 14 scenario
-and scenario-family traces, by their ground-truth labels and by recomputing
-relevance, the tactical deadline and duplicates from the spec's numbers for
-every received frame, not frame by frame.  No line disagreed with the spec
-in verdict, reason or authority, and no reference bug was found.  Five
-answers held only by an order of checks the spec did not state (RLV-004-a:
-the payload's RLV-004 before RLV-005; LIF-003-a, LIF-003-b: NOT_A_PARTICIPANT
-before the proposal's terms of LIF-010; RPL-002-c: the replay key recorded
-at station binding, which RCV-001 step 14 contradicted; RLV-002-d: a query
-runs no timers); the spec now states each (station.md RCV-001, LIF-001,
-SEQ-003; iut-protocol.md IUT-016) and the *audit* family
-(:mod:`conformance.cases.audit`) tests each order where two rules apply.
+and scenario-family traces, by their ground-truth labels against the table
+of TRC-042 and by recomputing relevance, the tactical deadline and
+duplicates from the spec's numbers for every received frame, not frame by
+frame.  No line disagreed with the spec in verdict, reason or authority,
+and no reference bug was found.  Six answers held only by an order of
+checks the spec did not state: RLV-004-a (the payload's RLV-004 before
+RLV-005), MSG-031-a (the cross-field rules before RLV-004), LIF-003-a and
+LIF-003-b (NOT_A_PARTICIPANT before the proposal's terms of LIF-010),
+RPL-002-c (the replay key recorded at station binding, which RCV-001 step
+14 contradicted) and RLV-002-d (a query runs no timers).  The spec now
+states each (station.md RCV-001, LIF-001, SEQ-003; iut-protocol.md
+IUT-016), and the *audit* family (:mod:`conformance.cases.audit`) tests
+each order where two rules apply.
 
-What the audit changed here.  Lines were added, none altered: 22 cases whose
-rule implies a table state but which did not read it now end with a query
-stating it (the reference's answer agreed each time): TRU-001-a, SEC-031-a,
-TRU-003-a, TRU-003-b, RCV-001-a, RCV-001-b, RCV-003-a, TRU-007-c, PKI-022-a,
-RLV-001-a, RLV-003-a, RLV-004-b, RCV-010-a, RLV-004-a, RLV-005-b, RPL-001-a,
-RPL-002-b, RPL-004-a, SEQ-002-b, LIF-006-b, HAZ-011-a (a relay opens no
-transaction), and RLV-002-d (also a tick: the stale PROPOSE expires at the
-next timer, LIF-005).
+What the audit changed here.  Lines were added, none altered: 32 cases
+whose rule implies a table state but which did not read it now end with a
+query stating it, and the reference agreed each time.  No belief after a
+rejected frame [RCV-008]: SEC-003-a, SEC-003-b, SEC-004-a, SEC-004-b,
+ENC-005-a, MSG-013-a, MSG-015-a, MSG-030-a, MSG-031-a, MSG-032-a,
+TRU-001-a, TRU-003-a, TRU-003-b, RCV-001-a, RCV-001-b, RCV-003-a,
+TRU-007-c, PKI-022-a, RLV-003-a, RLV-004-a, RLV-004-b, RLV-005-b.  The
+belief an accepted frame leaves, and that a refused copy leaves as it was:
+SEC-031-a, RLV-001-a, RCV-010-a, RPL-001-a, RPL-002-b, RPL-004-a,
+SEQ-002-b, LIF-006-b.  HAZ-011-a: a relay opens no transaction [HAZ-003].
+RLV-002-d: also a tick, at which the stale PROPOSE expires [LIF-005].
 
 The catalog refuses to build when the reference oracle's answer differs
 from a line here: change a line only with the spec in hand, never by
@@ -51,19 +56,19 @@ EXPECTED: dict[str, tuple[str, ...]] = {
     'SEC-002-c': ('REJECT INVALID_INPUT', 'ACCEPT OK'),
     'SEC-002-d': ('REJECT INVALID_INPUT', 'ACCEPT OK'),
     'SEC-002-e': ('REJECT UNSUPPORTED_PROTOCOL_VERSION', 'ACCEPT OK'),
-    'SEC-003-a': ('REJECT UNSUPPORTED_PROTOCOL_VERSION',),
-    'SEC-003-b': ('REJECT UNSUPPORTED_PROTOCOL_VERSION',),
-    'SEC-004-a': ('REJECT UNSUPPORTED_CONTENT_TYPE',),
-    'SEC-004-b': ('REJECT UNSUPPORTED_CONTENT_TYPE',),
+    'SEC-003-a': ('REJECT UNSUPPORTED_PROTOCOL_VERSION', 'neighbors: none'),
+    'SEC-003-b': ('REJECT UNSUPPORTED_PROTOCOL_VERSION', 'neighbors: none'),
+    'SEC-004-a': ('REJECT UNSUPPORTED_CONTENT_TYPE', 'neighbors: none'),
+    'SEC-004-b': ('REJECT UNSUPPORTED_CONTENT_TYPE', 'neighbors: none'),
     'ENC-002-a': ('REJECT INVALID_PAYLOAD', 'neighbors: none'),
     'ENC-003-a': ('REJECT INVALID_PAYLOAD', 'neighbors: none'),
-    'ENC-005-a': ('REJECT UNSUPPORTED_PROTOCOL_VERSION',),
-    'MSG-013-a': ('REJECT INCONSISTENT_PAYLOAD',),
+    'ENC-005-a': ('REJECT UNSUPPORTED_PROTOCOL_VERSION', 'neighbors: none'),
+    'MSG-013-a': ('REJECT INCONSISTENT_PAYLOAD', 'neighbors: none'),
     'MSG-014-a': ('REJECT INCONSISTENT_PAYLOAD', 'neighbors: none'),
-    'MSG-015-a': ('REJECT INCONSISTENT_PAYLOAD',),
-    'MSG-030-a': ('REJECT INCONSISTENT_PAYLOAD',),
-    'MSG-031-a': ('REJECT INCONSISTENT_PAYLOAD',),
-    'MSG-032-a': ('REJECT INCONSISTENT_PAYLOAD',),
+    'MSG-015-a': ('REJECT INCONSISTENT_PAYLOAD', 'neighbors: none'),
+    'MSG-030-a': ('REJECT INCONSISTENT_PAYLOAD', 'transactions: none'),
+    'MSG-031-a': ('REJECT INCONSISTENT_PAYLOAD', 'transactions: none'),
+    'MSG-032-a': ('REJECT INCONSISTENT_PAYLOAD', 'transactions: none'),
     'MSG-035-a': ('REJECT INCONSISTENT_PAYLOAD', 'transactions: none'),
     'ENC-007-a': ('REJECT INVALID_PAYLOAD', 'neighbors: none', 'ACCEPT OK'),
     'ENC-007-b': ('REJECT INVALID_PAYLOAD', 'neighbors: none'),
