@@ -160,3 +160,63 @@ def test_scenario_steps_state_the_reason_the_spec_table_gives():
                 continue
             assert reason.split()[0] == TRC_042[key], (cid, label, step.expect)
     assert {("spoof", "forged"), ("replay", "fresh"), ("duplicate", None)} <= seen
+
+
+def _spec_degrade(kind: str, body: dict[str, Any], age_us: int) -> str:
+    """The stated answer DEG-001..DEG-006 give an authentic, valid frame with
+    the default thresholds (spec/station.md, "Configurable values"), written
+    here from the spec, not from v2vproto/station/degrade.py."""
+    causes = []  # (reason, cap), most severe first [DEG-006]
+    if kind == "beacon":
+        nav, kin, aw = body["navIntegrity"], body["kinematics"], body["awareness"]
+        flags, _nbits = nav["integrityFlags"]
+        if nav["spoofingSuspected"]:
+            causes.append(("DEGRADED_SPOOFING_SUSPECTED", "none"))
+        if (
+            nav["gnssStatus"] in ("noFix", "fix2d")
+            or nav["jammingDetected"]
+            or (flags and flags[0] & 0x40)  # integrityAlert, bit 1
+            or nav["horizontalProtectionLevel"] > 500
+            or nav["verticalProtectionLevel"] > 750
+        ):
+            causes.append(("DEGRADED_LOW_INTEGRITY", "advisory"))
+    if age_us > 250_000:
+        causes.append(("DEGRADED_PAST_DEADLINE", "advisory"))
+    if kind == "beacon":
+        if kin["horizontalAccuracy"] > 300 or kin["verticalAccuracy"] > 450 or kin["speedAccuracy"] > 500:
+            causes.append(("DEGRADED_LOW_ACCURACY", "limited"))
+        if aw["ownTrackQuality"] < 50 or ("intent" in body and body["intent"]["confidence"] < 50):
+            causes.append(("DEGRADED_LOW_CONFIDENCE", "limited"))
+    if not causes:
+        return "ACCEPT OK"
+    order = ["none", "advisory", "limited", "full"]
+    return f"DEGRADE {causes[0][0]} {min((c for _, c in causes), key=order.index)}"
+
+
+@pytest.mark.rule("DEG-001", "DEG-002", "DEG-003", "DEG-004", "DEG-005", "DEG-006")
+def test_every_stated_accept_or_degrade_is_what_the_degrade_rules_give():
+    """Every received frame a case states ACCEPT OK or DEGRADE (default
+    thresholds) gets the reason and authority the degrade rules give it,
+    computed here from the frame's own fields and age."""
+    import base64
+
+    from v2vproto import codec
+    from v2vproto.security.envelope import parse_envelope
+
+    checked = 0
+    for case in catalog():
+        if case.parameters or case.family == "wsmp":  # other thresholds; WSM packets
+            continue
+        clock = 0
+        for step in case.steps:
+            if "time" in step.fields:
+                clock = max(clock, step.fields["time"])  # station time never runs backwards [RCV-010]
+            if step.op != "rx" or not step.expect.startswith(("ACCEPT OK", "DEGRADE")):
+                continue
+            sf = parse_envelope(base64.b64decode(step.fields["frame"]))
+            kind, body = codec.decode_pdu(sf.payload)
+            if "hazardRelay" in body and body["hazardRelay"]:
+                kind = "relay"  # the relay's own age only [HAZ-011]
+            assert step.expect == _spec_degrade(kind, body, clock - sf.generation_time), (case.id, step.note)
+            checked += 1
+    assert checked > 1000  # 1,344 at the audit
