@@ -220,3 +220,52 @@ def test_every_stated_accept_or_degrade_is_what_the_degrade_rules_give():
             assert step.expect == _spec_degrade(kind, body, clock - sf.generation_time), (case.id, step.note)
             checked += 1
     assert checked > 1000  # 1,344 at the audit
+
+
+#: reasons of the receive steps before relevance (RCV-001 steps 1 to 3)
+_BEFORE_RELEVANCE = {"INVALID_INPUT", "UNSUPPORTED_PROTOCOL_VERSION", "UNSUPPORTED_CONTENT_TYPE", "UNAUTHORIZED_PSID", "INVALID_PAYLOAD", "INCONSISTENT_PAYLOAD"}
+
+
+@pytest.mark.rule("RLV-001", "RLV-002", "RCV-001", "RCV-010")
+def test_every_stated_answer_agrees_with_the_header_age():
+    """A received frame generated beyond the future tolerance, or older than
+    its class's maximum age (default values), is stated REJECT with that
+    reason unless a check before relevance refused it; and a frame stated
+    too far in the future or the past is so.  Ages are measured here from
+    the envelope's generationTime and the station clock [RCV-010]."""
+    import base64
+
+    from v2vproto import codec
+    from v2vproto.security.envelope import parse_envelope
+
+    max_age = {"beacon": 1_000_000, "coordination": 2_000_000}
+    checked = 0
+    for case in catalog():
+        if case.parameters or case.family == "wsmp":
+            continue
+        clock = 0
+        for step in case.steps:
+            if "time" in step.fields:
+                clock = max(clock, step.fields["time"])
+            if step.op != "rx":
+                continue
+            try:
+                sf = parse_envelope(base64.b64decode(step.fields["frame"]))
+                kind, body = codec.decode_pdu(sf.payload)
+            except Exception:  # an envelope or payload made not to parse: judged by other tests
+                continue
+            reason = step.expect.split()[1] if step.expect.startswith("REJECT") else None
+            if reason in _BEFORE_RELEVANCE:
+                continue
+            age = clock - sf.generation_time
+            future, past = age < -100_000, age > max_age[kind]
+            if future:
+                assert reason == "GENERATION_TIME_TOO_FAR_IN_FUTURE", (case.id, step.note, step.expect)
+            elif past and not body.get("hazardRelay"):
+                assert reason == "GENERATION_TIME_TOO_FAR_IN_PAST", (case.id, step.note, step.expect)
+            if reason == "GENERATION_TIME_TOO_FAR_IN_FUTURE":
+                assert future, (case.id, step.note)
+            if reason == "GENERATION_TIME_TOO_FAR_IN_PAST" and not body.get("hazardRelay"):
+                assert past, (case.id, step.note)
+            checked += 1
+    assert checked > 1000
