@@ -15,8 +15,9 @@ from conformance.faulty import _station_iut
 from conformance.iut import ReferenceIut
 from conformance.model import Verdict
 from conformance.runner import run_cases, select_cases
-from v2vproto.reasons import Reason
 from v2vproto.errors import RuleError
+from v2vproto.reasons import Reason
+from v2vproto.security.envelope import parse_envelope
 from v2vproto.station import ReferenceStation
 from v2vproto.station.checks import RECEIVE_CHECKS, Check, Frame, check_names, plan_transition, replace_check
 from v2vproto.station.lifecycle import TxState
@@ -54,6 +55,15 @@ def _terms_first(st: ReferenceStation, f: Frame, now: int) -> None:
         f.tx = plan[0]
 
 
+def _content_tag_first(st: ReferenceStation, f: Frame, now: int) -> None:
+    # the other order: the content tags judged before the versions
+    data = f.data
+    if len(data) >= 6 and (data[1] != 0x81 or data[5] != 0x80):
+        raise RuleError(Reason.UNSUPPORTED_CONTENT_TYPE, "SEC-004", "content is not signedData / unsecuredData")
+    f.sf = sf = parse_envelope(data, st._cert_memo)
+    f.signer = sf.signer_digest
+
+
 class _ForgetsWithNeighbor(ReferenceStation):
     """The other reading of SEQ-003: no neighbor entry, no beacon sequence memory."""
 
@@ -84,6 +94,7 @@ class _NeverForgets(ReferenceStation):
 
 
 OTHER_ORDER = {
+    "SEC-003-z": _station_iut(ReferenceStation, "content-tag-first", replace_check(RECEIVE_CHECKS, "envelope", _content_tag_first)),
     "RLV-004-z": _station_iut(ReferenceStation, "rlv003-first", _moved("header-expiry-order", after="header-expiry")),
     "LIF-003-z": _station_iut(ReferenceStation, "expired-first", replace_check(RECEIVE_CHECKS, "lifecycle", _expired_first)),
     "LIF-010-z": _station_iut(ReferenceStation, "terms-first", replace_check(RECEIVE_CHECKS, "lifecycle", _terms_first)),
@@ -201,7 +212,6 @@ def test_every_stated_accept_or_degrade_is_what_the_degrade_rules_give():
     import base64
 
     from v2vproto import codec
-    from v2vproto.security.envelope import parse_envelope
 
     checked = 0
     for case in catalog():
@@ -236,7 +246,6 @@ def test_every_stated_answer_agrees_with_the_header_age():
     import base64
 
     from v2vproto import codec
-    from v2vproto.security.envelope import parse_envelope
 
     max_age = {"beacon": 1_000_000, "coordination": 2_000_000}
     checked = 0

@@ -3,7 +3,7 @@ stated expectations (:mod:`.expected`) against the spec on 2026-12-16.
 
 Each older case's stated answer depended on an order of checks the spec did
 not write down; the spec now says it (spec/station.md RCV-001 steps 4 and 10,
-LIF-001, SEQ-003), and these cases test each order where two rules both
+LIF-001, SEQ-003; security.md SEC-003), and these cases test each order where two rules both
 apply, so an implementation that picks the other order fails.  Every step
 states its answer from the spec (``expect=``), not from the oracle.
 
@@ -27,6 +27,20 @@ def audit_family(env: Environment) -> Iterator[Case]:
     t = T0
     pair = (OPERATOR, PEER)
     lifecycle = RX_ALL + ("query.transactions", "timers")
+
+    # SEC-003: the envelope is judged front to back; the version octet first
+    good = env.beacon(OPERATOR, t, 1)
+    yield _case(
+        "SEC-003-z",
+        F,
+        ("SEC-003", "SEC-004", "SEC-002"),
+        "the envelope is judged front to back: a protocolVersion other than 3 is UNSUPPORTED_PROTOCOL_VERSION whatever content tag follows it, outer or inner",
+        [
+            rx(b"\x02\x80" + good[2:], t, "outer protocolVersion 2, then the content tag unsecuredData", expect="REJECT UNSUPPORTED_PROTOCOL_VERSION"),
+            rx(good[:4] + b"\x02\x81" + good[6:], t, "inner protocolVersion 2, then an inner content other than unsecuredData", expect="REJECT UNSUPPORTED_PROTOCOL_VERSION"),
+            query("neighbors", t, expect="neighbors: none"),
+        ],
+    )
 
     # RCV-001 step 4: RLV-004 before RLV-003 on the header
     header = {"psid": env.main.psid, "generationTime": t, "expiryTime": t - 1 * MS}

@@ -18,14 +18,15 @@ and scenario-family traces, by their ground-truth labels against the table
 of TRC-042 and by recomputing relevance, the tactical deadline and
 duplicates from the spec's numbers for every received frame, not frame by
 frame.  No line disagreed with the spec in verdict, reason or authority,
-and no reference bug was found.  Six answers held only by an order of
-checks the spec did not state: RLV-004-a (the payload's RLV-004 before
+and no reference bug was found.  Seven answers held only by an order of
+checks the spec did not state: SEC-002-e (64 octets of FF: the outer
+protocolVersion judged before the content tag), RLV-004-a (the payload's RLV-004 before
 RLV-005), MSG-031-a (the cross-field rules before RLV-004), LIF-003-a and
 LIF-003-b (NOT_A_PARTICIPANT before the proposal's terms of LIF-010),
 RPL-002-c (the replay key recorded at station binding, which RCV-001 step
 14 contradicted) and RLV-002-d (a query runs no timers).  The spec now
-states each (station.md RCV-001, LIF-001, SEQ-003; iut-protocol.md
-IUT-016), and the *audit* family (:mod:`conformance.cases.audit`) tests
+states each (station.md RCV-001, LIF-001, SEQ-003; security.md SEC-003;
+iut-protocol.md IUT-016), and the *audit* family (:mod:`conformance.cases.audit`) tests
 each order where two rules apply.
 
 What the audit changed here.  Lines were added, none altered: 32 cases
