@@ -215,7 +215,7 @@ def test_every_stated_accept_or_degrade_is_what_the_degrade_rules_give():
 
     checked = 0
     for case in catalog():
-        if case.parameters or case.family == "wsmp":  # other thresholds; WSM packets
+        if case.parameters or "parameters" in (case.environment or {}) or case.family == "wsmp":  # other thresholds; WSM packets
             continue
         clock = 0
         for step in case.steps:
@@ -250,7 +250,7 @@ def test_every_stated_answer_agrees_with_the_header_age():
     max_age = {"beacon": 1_000_000, "coordination": 2_000_000}
     checked = 0
     for case in catalog():
-        if case.parameters or case.family == "wsmp":
+        if case.parameters or "parameters" in (case.environment or {}) or case.family == "wsmp":
             continue
         clock = 0
         for step in case.steps:
