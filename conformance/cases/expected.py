@@ -2,12 +2,49 @@
 own (``Step.expect``): per case ID, one line per step, in the grammar of
 :mod:`conformance.cases.expect`.
 
-Each line was reviewed against the spec rule of its case when it was written
-down (a tampered frame is a REJECT with the rule's reason, a replay is
-REPLAYED_SPDU, a stale authentic beacon a DEGRADE with advisory authority,
-...).  The catalog refuses to build when the reference oracle's answer
-differs from a line here: change the line only with the spec in hand.
-New cases state ``expect=`` on their steps instead.
+How these lines were made.  They were *generated* from the reference
+oracle's answers (``python -m conformance.cases.expect FAMILY``) when
+explicit expectations were merged, so at first they only echoed the oracle:
+they were not reviewed against the spec then, whatever an earlier version
+of this header said.
+
+How they were checked.  An independent audit against the spec on 2026-12-16
+(issue 15 item 3, engineer "review") re-derived each line from the spec
+rule its case names, from the spec text alone, for the 200 cases here: step
+by step for the codec, security, canonical, relevance, replay, lifecycle,
+degrade, belief, hazard, transmit and congestion cases (186 cases, the
+congestion budgets recomputed from the frames' sizes); for the 14 scenario
+and scenario-family traces, by their ground-truth labels against the table
+of TRC-042 and by recomputing relevance, the tactical deadline and
+duplicates from the spec's numbers for every received frame, not frame by
+frame.  No line disagreed with the spec in verdict, reason or authority,
+and no reference bug was found.  Seven answers held only by an order of
+checks the spec did not state: SEC-002-e (64 octets of FF: the outer
+protocolVersion judged before the content tag), RLV-004-a (the payload's RLV-004 before
+RLV-005), MSG-031-a (the cross-field rules before RLV-004), LIF-003-a and
+LIF-003-b (NOT_A_PARTICIPANT before the proposal's terms of LIF-010),
+RPL-002-c (the replay key recorded at station binding, which RCV-001 step
+14 contradicted) and RLV-002-d (a query runs no timers).  The spec now
+states each (station.md RCV-001, LIF-001, SEQ-003; security.md SEC-003;
+iut-protocol.md IUT-016), and the *audit* family (:mod:`conformance.cases.audit`) tests
+each order where two rules apply.
+
+What the audit changed here.  Lines were added, none altered: 32 cases
+whose rule implies a table state but which did not read it now end with a
+query stating it, and the reference agreed each time.  No belief after a
+rejected frame [RCV-008]: SEC-003-a, SEC-003-b, SEC-004-a, SEC-004-b,
+ENC-005-a, MSG-013-a, MSG-015-a, MSG-030-a, MSG-031-a, MSG-032-a,
+TRU-001-a, TRU-003-a, TRU-003-b, RCV-001-a, RCV-001-b, RCV-003-a,
+TRU-007-c, PKI-022-a, RLV-003-a, RLV-004-a, RLV-004-b, RLV-005-b.  The
+belief an accepted frame leaves, and that a refused copy leaves as it was:
+SEC-031-a, RLV-001-a, RCV-010-a, RPL-001-a, RPL-002-b, RPL-004-a,
+SEQ-002-b, LIF-006-b.  HAZ-011-a: a relay opens no transaction [HAZ-003].
+RLV-002-d: also a tick, at which the stale PROPOSE expires [LIF-005].
+
+The catalog refuses to build when the reference oracle's answer differs
+from a line here: change a line only with the spec in hand, never by
+pasting the oracle's answer.  New cases state ``expect=`` on their steps
+instead.
 """
 
 from __future__ import annotations
@@ -20,19 +57,19 @@ EXPECTED: dict[str, tuple[str, ...]] = {
     'SEC-002-c': ('REJECT INVALID_INPUT', 'ACCEPT OK'),
     'SEC-002-d': ('REJECT INVALID_INPUT', 'ACCEPT OK'),
     'SEC-002-e': ('REJECT UNSUPPORTED_PROTOCOL_VERSION', 'ACCEPT OK'),
-    'SEC-003-a': ('REJECT UNSUPPORTED_PROTOCOL_VERSION',),
-    'SEC-003-b': ('REJECT UNSUPPORTED_PROTOCOL_VERSION',),
-    'SEC-004-a': ('REJECT UNSUPPORTED_CONTENT_TYPE',),
-    'SEC-004-b': ('REJECT UNSUPPORTED_CONTENT_TYPE',),
+    'SEC-003-a': ('REJECT UNSUPPORTED_PROTOCOL_VERSION', 'neighbors: none'),
+    'SEC-003-b': ('REJECT UNSUPPORTED_PROTOCOL_VERSION', 'neighbors: none'),
+    'SEC-004-a': ('REJECT UNSUPPORTED_CONTENT_TYPE', 'neighbors: none'),
+    'SEC-004-b': ('REJECT UNSUPPORTED_CONTENT_TYPE', 'neighbors: none'),
     'ENC-002-a': ('REJECT INVALID_PAYLOAD', 'neighbors: none'),
     'ENC-003-a': ('REJECT INVALID_PAYLOAD', 'neighbors: none'),
-    'ENC-005-a': ('REJECT UNSUPPORTED_PROTOCOL_VERSION',),
-    'MSG-013-a': ('REJECT INCONSISTENT_PAYLOAD',),
+    'ENC-005-a': ('REJECT UNSUPPORTED_PROTOCOL_VERSION', 'neighbors: none'),
+    'MSG-013-a': ('REJECT INCONSISTENT_PAYLOAD', 'neighbors: none'),
     'MSG-014-a': ('REJECT INCONSISTENT_PAYLOAD', 'neighbors: none'),
-    'MSG-015-a': ('REJECT INCONSISTENT_PAYLOAD',),
-    'MSG-030-a': ('REJECT INCONSISTENT_PAYLOAD',),
-    'MSG-031-a': ('REJECT INCONSISTENT_PAYLOAD',),
-    'MSG-032-a': ('REJECT INCONSISTENT_PAYLOAD',),
+    'MSG-015-a': ('REJECT INCONSISTENT_PAYLOAD', 'neighbors: none'),
+    'MSG-030-a': ('REJECT INCONSISTENT_PAYLOAD', 'transactions: none'),
+    'MSG-031-a': ('REJECT INCONSISTENT_PAYLOAD', 'transactions: none'),
+    'MSG-032-a': ('REJECT INCONSISTENT_PAYLOAD', 'transactions: none'),
     'MSG-035-a': ('REJECT INCONSISTENT_PAYLOAD', 'transactions: none'),
     'ENC-007-a': ('REJECT INVALID_PAYLOAD', 'neighbors: none', 'ACCEPT OK'),
     'ENC-007-b': ('REJECT INVALID_PAYLOAD', 'neighbors: none'),
@@ -46,21 +83,21 @@ EXPECTED: dict[str, tuple[str, ...]] = {
     'TRU-005-e': ('REJECT CRYPTO_VERIFICATION_FAILURE', 'transactions: none'),
     'SEC-011-a': ('ACCEPT OK', 'neighbors: 1002 seq 1 limited'),
     'SEC-023-a': ('REJECT CERTIFICATE_NOT_FOUND', 'neighbors: none'),
-    'TRU-001-a': ('REJECT CERTIFICATE_NOT_FOUND',),
-    'SEC-031-a': ('REJECT CERTIFICATE_NOT_FOUND', 'ACCEPT OK', 'ACCEPT OK'),
+    'TRU-001-a': ('REJECT CERTIFICATE_NOT_FOUND', 'neighbors: none'),
+    'SEC-031-a': ('REJECT CERTIFICATE_NOT_FOUND', 'ACCEPT OK', 'ACCEPT OK', 'neighbors: 1004 seq 3 limited'),
     'TRU-002-a': ('REJECT CHAIN_ENDED_AT_UNTRUSTED_ROOT', 'neighbors: none'),
     'PKI-023-a': ('REJECT CRYPTO_VERIFICATION_FAILURE', 'neighbors: none'),
-    'TRU-003-a': ('REJECT CERTIFICATE_EXPIRED',),
-    'TRU-003-b': ('REJECT CERTIFICATE_NOT_YET_VALID',),
+    'TRU-003-a': ('REJECT CERTIFICATE_EXPIRED', 'neighbors: none'),
+    'TRU-003-b': ('REJECT CERTIFICATE_NOT_YET_VALID', 'neighbors: none'),
     'RCV-004-a': ('REJECT INVALID_INPUT', 'neighbors: none'),
-    'RCV-001-a': ('REJECT GENERATION_TIME_TOO_FAR_IN_PAST',),
-    'RCV-001-b': ('REJECT UNAUTHORIZED_PSID',),
-    'RCV-003-a': ('REJECT UNAUTHORIZED_PSID',),
+    'RCV-001-a': ('REJECT GENERATION_TIME_TOO_FAR_IN_PAST', 'neighbors: none'),
+    'RCV-001-b': ('REJECT UNAUTHORIZED_PSID', 'neighbors: none'),
+    'RCV-003-a': ('REJECT UNAUTHORIZED_PSID', 'neighbors: none'),
     'TRU-006-a': ('REJECT STATION_CERTIFICATE_MISMATCH', 'neighbors: none'),
     'TRU-007-a': ('REJECT FUNCTION_NOT_PERMITTED_BY_SSP', 'transactions: none'),
     'TRU-007-b': ('ACCEPT OK', 'transactions: 1002/7 proposed'),
-    'TRU-007-c': ('REJECT FUNCTION_NOT_PERMITTED_BY_SSP',),
-    'PKI-022-a': ('REJECT INCONSISTENT_CHAIN_PERMISSIONS',),
+    'TRU-007-c': ('REJECT FUNCTION_NOT_PERMITTED_BY_SSP', 'transactions: none'),
+    'PKI-022-a': ('REJECT INCONSISTENT_CHAIN_PERMISSIONS', 'transactions: none'),
     'TRU-007-d': ('REJECT FUNCTION_NOT_PERMITTED_BY_SSP', 'transactions: none'),
     'TRU-004-a': ('REJECT UNAUTHORIZED_PSID', 'neighbors: none'),
     'TRU-004-b': ('ACCEPT OK', 'neighbors: 1011 seq 1 limited'),
@@ -69,29 +106,34 @@ EXPECTED: dict[str, tuple[str, ...]] = {
     'PKI-025-a': ('REJECT CHAIN_WAS_TOO_LONG', 'neighbors: none'),
     'PKI-012-a': ('ACCEPT OK', 'REJECT FUNCTION_NOT_PERMITTED_BY_SSP', 'transactions: none'),
     'PKI-012-b': ('ACCEPT OK', 'REJECT FUNCTION_NOT_PERMITTED_BY_SSP', 'transactions: none'),
-    'RLV-001-a': ('ACCEPT OK',),
+    'RLV-001-a': ('ACCEPT OK', 'neighbors: 1002 seq 1 limited'),
     'RLV-001-b': ('REJECT GENERATION_TIME_TOO_FAR_IN_FUTURE', 'neighbors: none'),
     'RLV-001-c': ('REJECT GENERATION_TIME_TOO_FAR_IN_FUTURE', 'neighbors: none'),
     'RLV-001-d': ('REJECT GENERATION_TIME_TOO_FAR_IN_FUTURE', 'transactions: none'),
     'RLV-002-a': ('DEGRADE DEGRADED_PAST_DEADLINE advisory', 'neighbors: 1002 seq 1 advisory'),
     'RLV-002-b': ('REJECT GENERATION_TIME_TOO_FAR_IN_PAST', 'neighbors: none'),
     'RLV-002-c': ('REJECT GENERATION_TIME_TOO_FAR_IN_PAST', 'neighbors: none'),
-    'RLV-002-d': ('DEGRADE DEGRADED_PAST_DEADLINE advisory', 'transactions: 1002/7 proposed'),
+    'RLV-002-d': (
+        'DEGRADE DEGRADED_PAST_DEADLINE advisory',
+        'transactions: 1002/7 proposed',
+        'expired: transaction 1002/7',
+        'transactions: 1002/7 expired',
+    ),
     'RLV-002-e': ('REJECT GENERATION_TIME_TOO_FAR_IN_PAST', 'transactions: none'),
-    'RLV-003-a': ('REJECT EXPIRY_TIME_IN_PAST',),
-    'RLV-004-b': ('REJECT EXPIRY_TIME_BEFORE_GENERATION_TIME',),
-    'RCV-010-a': ('ACCEPT OK', 'REJECT GENERATION_TIME_TOO_FAR_IN_PAST'),
-    'RLV-004-a': ('REJECT EXPIRY_TIME_BEFORE_GENERATION_TIME',),
+    'RLV-003-a': ('REJECT EXPIRY_TIME_IN_PAST', 'neighbors: none'),
+    'RLV-004-b': ('REJECT EXPIRY_TIME_BEFORE_GENERATION_TIME', 'neighbors: none'),
+    'RCV-010-a': ('ACCEPT OK', 'REJECT GENERATION_TIME_TOO_FAR_IN_PAST', 'neighbors: 1003 seq 1 limited'),
+    'RLV-004-a': ('REJECT EXPIRY_TIME_BEFORE_GENERATION_TIME', 'transactions: none'),
     'RLV-005-a': ('REJECT EXPIRY_TIME_IN_PAST', 'neighbors: none'),
-    'RLV-005-b': ('REJECT EXPIRY_TIME_IN_PAST',),
-    'RPL-001-a': ('ACCEPT OK', 'REJECT REPLAYED_SPDU'),
+    'RLV-005-b': ('REJECT EXPIRY_TIME_IN_PAST', 'transactions: none'),
+    'RPL-001-a': ('ACCEPT OK', 'REJECT REPLAYED_SPDU', 'neighbors: 1002 seq 1 limited'),
     'RPL-001-b': ('ACCEPT OK', 'REJECT REPLAYED_SPDU'),
     'RPL-001-c': ('ACCEPT OK', 'REJECT REPLAYED_SPDU', 'transactions: 1002/7 expired'),
     'RPL-001-d': ('ACCEPT OK', 'ACCEPT OK', 'REJECT REPLAYED_SPDU', 'transactions: 1002/7 committed'),
     'RPL-002-a': ('REJECT CRYPTO_VERIFICATION_FAILURE', 'ACCEPT OK', 'neighbors: 1002 seq 1 limited'),
-    'RPL-002-b': ('ACCEPT OK', 'REJECT REPLAYED_SPDU'),
+    'RPL-002-b': ('ACCEPT OK', 'REJECT REPLAYED_SPDU', 'neighbors: 1002 seq 1 limited'),
     'RPL-002-c': ('REJECT UNKNOWN_TRANSACTION', 'ACCEPT OK', 'REJECT REPLAYED_SPDU', 'transactions: 1002/7 proposed'),
-    'RPL-004-a': ('ACCEPT OK', 'ACCEPT OK', 'ACCEPT OK', 'ACCEPT OK', 'ACCEPT OK', 'ACCEPT OK', 'ACCEPT OK', 'ACCEPT OK', 'REJECT REPLAYED_SPDU'),
+    'RPL-004-a': ('ACCEPT OK', 'ACCEPT OK', 'ACCEPT OK', 'ACCEPT OK', 'ACCEPT OK', 'ACCEPT OK', 'ACCEPT OK', 'ACCEPT OK', 'REJECT REPLAYED_SPDU', 'neighbors: 1002 seq 8 limited'),
     'SEQ-004-a': ('ACCEPT OK', 'expired: neighbor 1002', 'ACCEPT OK', 'neighbors: 1002 seq 3 limited'),
     'RPL-001-e': ('ACCEPT OK', 'ACCEPT OK', 'REJECT REPLAYED_SPDU', 'neighbors: 1002 seq 2 limited'),
     'SEQ-003-a': ('ACCEPT OK', 'ACCEPT OUT_OF_ORDER_BEACON', 'neighbors: 1002 seq 2 limited'),
@@ -101,7 +143,7 @@ EXPECTED: dict[str, tuple[str, ...]] = {
     'SEQ-001-c': ('ACCEPT OK', 'ACCEPT OUT_OF_ORDER_BEACON', 'neighbors: 1002 seq 100 limited'),
     'SEQ-001-d': ('ACCEPT OK', 'ACCEPT OK', 'transactions: 1002/7 aborted'),
     'SEQ-002-a': ('ACCEPT OK', 'REJECT SEQUENCE_REGRESSION', 'transactions: 1002/7 proposed'),
-    'SEQ-002-b': ('ACCEPT OK', 'REJECT SEQUENCE_REGRESSION'),
+    'SEQ-002-b': ('ACCEPT OK', 'REJECT SEQUENCE_REGRESSION', 'transactions: 1002/7 proposed'),
     'LIF-001-a': ('ACCEPT OK', 'transactions: 1002/7 proposed'),
     'LIF-004-a': ('ACCEPT OK', 'ACCEPT OK', 'transactions: 1002/7 committed'),
     'LIF-004-b': ('ACCEPT OK', 'ACCEPT OK', 'ACCEPT OK', 'transactions: 1002/7 proposed', 'ACCEPT OK', 'transactions: 1002/7 committed'),
@@ -118,7 +160,7 @@ EXPECTED: dict[str, tuple[str, ...]] = {
         'expired: transaction 1002/7',
         'transactions: 1002/7 expired',
     ),
-    'LIF-006-b': ('ACCEPT OK', 'expired: transaction 1002/7', 'REJECT TRANSACTION_EXPIRED'),
+    'LIF-006-b': ('ACCEPT OK', 'expired: transaction 1002/7', 'REJECT TRANSACTION_EXPIRED', 'transactions: 1002/7 expired'),
     'LIF-007-a': ('ACCEPT OK', 'ACCEPT OK', 'ACCEPT OK', 'REJECT INVALID_LIFECYCLE_TRANSITION', 'transactions: 1002/7 cleared'),
     'LIF-001-b': ('ACCEPT OK', 'REJECT INVALID_LIFECYCLE_TRANSITION', 'transactions: 1002/7 proposed'),
     'LIF-001-c': ('ACCEPT OK', 'ACCEPT OK', 'transactions: 1002/7 aborted'),
@@ -1837,7 +1879,7 @@ EXPECTED: dict[str, tuple[str, ...]] = {
     'HAZ-009-b': ('ACCEPT OK', 'ACCEPT OK', 'REJECT REPLAYED_SPDU'),
     'HAZ-010-a': ('ACCEPT OK', 'REJECT SEQUENCE_REGRESSION'),
     'HAZ-010-b': ('ACCEPT OK', 'REJECT SEQUENCE_REGRESSION'),
-    'HAZ-011-a': ('ACCEPT OK',),
+    'HAZ-011-a': ('ACCEPT OK', 'transactions: none'),
     'HAZ-011-b': ('DEGRADE DEGRADED_PAST_DEADLINE advisory',),
     'HAZ-011-c': ('ACCEPT OK', 'ACCEPT OK'),
     'PKI-004-a': ('REJECT INVALID_CERTIFICATE', 'neighbors: none', 'ACCEPT OK'),
