@@ -61,6 +61,34 @@ class Step:
         return {"op": self.op, **self.fields}
 
 
+#: The capability a ``trigger`` action needs [IUT-010].
+_TRIGGER_CAPABILITY = {
+    "beacon": "tx.beacon",
+    "propose": "tx.coordination",
+    "commit": "tx.coordination",
+    "abort": "tx.coordination",
+    "clear": "tx.coordination",
+    "transmit": "tx.congestion",
+}
+
+
+def step_capabilities(step: Step) -> tuple[str, ...]:
+    """The capabilities (PICS items) a step's request needs [IUT-010]: a
+    ``query`` its table's, a ``tick`` ``timers``, a ``trigger`` its
+    transmit side's, an ``rx`` at the WSMP layer ``rx.wsmp``."""
+    f = step.fields
+    if step.op == "query":
+        return (f"query.{f.get('what')}",)
+    if step.op == "tick":
+        return ("timers",)
+    if step.op == "trigger":
+        cap = _TRIGGER_CAPABILITY.get(str(f.get("action")))
+        return (cap,) if cap else ()
+    if step.op == "rx" and f.get("layer") == "wsmp":
+        return ("rx.wsmp",)
+    return ()
+
+
 @dataclass(frozen=True)
 class Case:
     id: str
@@ -75,6 +103,15 @@ class Case:
     #: a whole ``configure`` environment of its own (trust anchors,
     #: certificates, identity), for traces with their own PKI; None: the suite's
     environment: dict[str, Any] | None = None
+
+    def __post_init__(self) -> None:
+        # what the steps themselves need is required whatever the builder
+        # declared, so a case is skipped up front (UNSUPPORTED) instead of
+        # being sent to an IUT that cannot answer one of its steps [IUT-011]
+        needed = [c for s in self.steps for c in step_capabilities(s)]
+        extra = [c for c in dict.fromkeys(needed) if c not in self.requires]
+        if extra:
+            object.__setattr__(self, "requires", (*self.requires, *extra))
 
     def with_steps(self, steps: tuple[Step, ...]) -> Case:
         return replace(self, steps=steps)

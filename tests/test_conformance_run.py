@@ -220,6 +220,33 @@ def test_undeclared_capabilities_make_cases_unsupported(tmp_path):
     assert run.ok
 
 
+@pytest.mark.rule("IUT-010", "IUT-011")
+def test_a_case_requires_what_its_steps_need_and_is_skipped_before_any_request(tmp_path):
+    # every case requires the capability of each of its steps, whatever its builder declared
+    for case in catalog():
+        for step in case.steps:
+            if step.op == "query":
+                assert f"query.{step.fields['what']}" in case.requires, case.id
+            if step.op == "tick":
+                assert "timers" in case.requires, case.id
+    log = tmp_path / "requests.log"
+    script = tmp_path / "no_query.py"
+    script.write_text(
+        "import sys\nfrom conformance.iut import ReferenceIut, serve_stdio\n"
+        "class NoQuery(ReferenceIut):\n    capabilities = ('rx.beacon', 'rx.coordination')\n"
+        "    def handle(self, msg):\n"
+        f"        open({str(log)!r}, 'a').write(msg.get('op', '?') + '\\n')\n"
+        "        return super().handle(msg)\n"
+        "sys.exit(serve_stdio(NoQuery))\n"
+    )
+    (case,) = select_cases(catalog(), ["SEC-002-a"])  # a REJECT, then the neighbour table is read
+    assert [s.op for s in case.steps][-1] == "query" and "query.neighbors" in case.requires
+    run = run_cases([case], ProcessIut([sys.executable, str(script)], cwd=str(ROOT), env=env()), configure=configure_for, tx_checker=tx_checker)
+    (result,) = run.results
+    assert result.verdict is Verdict.UNSUPPORTED and "query.neighbors" in result.message
+    assert "rx" not in log.read_text().split()  # skipped up front: no frame was sent
+
+
 @pytest.mark.rule("IUT-014")
 def test_strict_turns_a_different_reason_into_fail():
     # no-replay-check rejects a replayed PROPOSE by the lifecycle instead: NON-STRICT, FAIL with --strict
