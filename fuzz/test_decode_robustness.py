@@ -63,7 +63,7 @@ def _check_bytes(label: str, type_name: str, data: bytes) -> None:
         try:
             codec.encode(type_name, value)
         except EncodeError as exc:
-            if not (holds_unknown_extension(value) and "None" in exc.reason):
+            if not (holds_unknown_extension(value) and exc.rule == "ENC-007"):
                 pytest.fail(f"decoded {data.hex()} to a value that does not encode again: {exc}")
     if label == "application":
         ref = reference_application()

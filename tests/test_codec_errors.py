@@ -45,7 +45,7 @@ def test_oversize_participant_list_is_refused():
 def test_out_of_range_values_are_refused(field, value):
     exc = _encode_error(_beacon_pdu(**{field: value}))
     assert exc.path == f"V2vPdu.message.beacon.{field}"
-    assert str(value) in exc.reason
+    assert str(value) in exc.detail
 
 
 @pytest.mark.rule("ENC-004")

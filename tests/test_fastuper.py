@@ -45,7 +45,7 @@ def fast(fn, *args):
 
 
 def same_error(a, b) -> bool:
-    return (type(a), a.reason, a.path, a.rule, a.type_name) == (type(b), b.reason, b.path, b.rule, b.type_name)
+    return (type(a), a.reason, a.detail, a.path, a.rule, a.type_name) == (type(b), b.reason, b.detail, b.path, b.rule, b.type_name)
 
 
 def deep_same(a, b) -> bool:

@@ -30,7 +30,7 @@ from __future__ import annotations
 import difflib
 import json
 import os
-from functools import cache
+from functools import cache, partial
 from pathlib import Path
 from typing import Any
 
@@ -41,6 +41,8 @@ from asn1tools.codecs import uper as _uper
 
 from . import _fastuper
 from ._resources import resource_path
+from .errors import RuleError
+from .reasons import Reason
 
 __all__ = [
     "PROTOCOL_VERSION",
@@ -66,25 +68,33 @@ SECURITY_MODULES = (
 )
 
 
-class CodecError(Exception):
-    """A value could not be encoded or bytes could not be decoded.
+class CodecError(RuleError):
+    """A value could not be encoded or bytes could not be decoded: a
+    :class:`~v2vproto.errors.RuleError` ``(reason, rule, detail)``.
 
-    ``type_name`` is the ASN.1 type being processed, ``path`` the dotted field
-    path where it failed (empty at the top), ``rule`` the spec rule ID broken.
+    ``reason`` is the verdict's code (INVALID_PAYLOAD for the application
+    codec, INVALID_INPUT for the security codec, UNSUPPORTED_PROTOCOL_VERSION
+    for an unknown ``V2vPdu`` version [ENC-005]), ``rule`` the spec rule ID
+    broken and ``detail`` what is wrong; ``type_name`` is the ASN.1 type
+    being processed and ``path`` the dotted field path where it failed (empty
+    at the top).  ``str()`` names the path and the rule, for people; callers
+    read the fields.
     """
 
     direction = "codec"
 
-    def __init__(self, reason: str, *, type_name: str, path: str = "", rule: str) -> None:
-        self.reason = reason
+    def __init__(self, reason: Reason, rule: str, detail: str = "", *, type_name: str, path: str = "") -> None:
+        super().__init__(reason, rule, detail)
         self.type_name = type_name
         self.path = path
-        self.rule = rule
-        super().__init__(str(self))
 
     def __str__(self) -> str:
         where = self.path or self.type_name
-        return f"{self.direction} error at {where}: {self.reason} [{self.rule}]"
+        return f"{self.direction} error at {where}: {self.detail} [{self.rule}]"
+
+    def __reduce__(self) -> tuple[object, ...]:
+        # the keywords too, so process pools round-trip the error whole
+        return (partial(type(self), type_name=self.type_name, path=self.path), (self.reason, self.rule, self.detail))
 
 
 class EncodeError(CodecError):
@@ -126,6 +136,8 @@ class Codec:
     def __init__(self, files: tuple[str, ...], codec: str) -> None:
         self._files = tuple(str(resource_path("asn1", name)) for name in files)
         self._codec = codec
+        #: The verdict reason of this codec's errors: an application payload or an envelope [RCV-007]
+        self.reason = Reason.INVALID_PAYLOAD if codec == "uper" else Reason.INVALID_INPUT
         #: Use the generated fast path (UPER only); asn1tools stays the reference.
         self.fast = codec == "uper" and os.environ.get("V2V_FAST_CODEC", "1") != "0"
         self._fast_dec: dict[str, Any] = {}
@@ -163,7 +175,7 @@ class Codec:
 
     def _check_type(self, type_name: str, cls: type[CodecError]) -> None:
         if type_name not in self.spec.types:
-            raise cls("unknown ASN.1 type", type_name=type_name, rule="ENC-001")
+            raise cls(self.reason, "ENC-001", "unknown ASN.1 type", type_name=type_name)
 
     def encode(self, type_name: str, value: Any) -> bytes:
         """Encode ``value`` as ``type_name``, checking every constraint [ENC-004]."""
@@ -190,7 +202,12 @@ class Codec:
                     self.jer.encode(type_name, value)
                 except Exception as located:
                     path, reason = _split_asn1tools_error(located, type_name)
-            raise EncodeError(reason, type_name=type_name, path=path, rule="ENC-004") from None
+            rule = "ENC-004"
+            if _unencodable_extension(self.spec._types[type_name]._type, value, path, type_name):
+                # asn1tools' decoders (the security codec's) give an unknown
+                # extension value as None or (None, None): it cannot be encoded [ENC-007]
+                rule, reason = "ENC-007", f"an unknown extension value cannot be encoded ({reason})"
+            raise EncodeError(self.reason, rule, reason, type_name=type_name, path=path) from None
 
     def decode(self, type_name: str, data: bytes) -> Any:
         """Decode exactly one ``type_name`` from ``data``; trailing bytes are an error."""
@@ -206,9 +223,10 @@ class Codec:
         value, length = self.decode_prefix(type_name, data)
         if length != len(data):
             raise DecodeError(
+                self.reason,
+                "ENC-003",
                 f"{len(data) - length} trailing byte(s) after the PDU (it ends at byte {length})",
                 type_name=type_name,
-                rule="ENC-003",
             )
         return value
 
@@ -216,25 +234,26 @@ class Codec:
         """Decode one ``type_name`` from the start of ``data``: (value, bytes used)."""
         self._check_type(type_name, DecodeError)
         if not isinstance(data, (bytes, bytearray, memoryview)):
-            raise DecodeError("input is not bytes", type_name=type_name, rule="ENC-002")
+            raise DecodeError(self.reason, "ENC-002", "input is not bytes", type_name=type_name)
         data = bytes(data)
         if not data:
-            raise DecodeError("empty input", type_name=type_name, rule="ENC-002")
+            raise DecodeError(self.reason, "ENC-002", "empty input", type_name=type_name)
         try:
             value, length = _decode_with_length(self.spec, self._codec, type_name, data)
         except CodecError:
             raise
         except Exception as exc:
             path, reason = _split_asn1tools_error(exc, type_name)
-            raise DecodeError(reason, type_name=type_name, path=path, rule="ENC-002") from None
+            raise DecodeError(self.reason, "ENC-002", reason, type_name=type_name, path=path) from None
         unknown = _unknown_extension(value, type_name, enumerations=not _has_null(self._files))
         if unknown is not None:
             raise DecodeError(
+                self.reason,
+                "ENC-007",
                 "an extension value this implementation does not know (a CHOICE alternative or "
                 "ENUMERATED value added after version 1) cannot be represented",
                 type_name=type_name,
                 path=unknown,
-                rule="ENC-007",
             )
         return value, length
 
@@ -246,23 +265,23 @@ class Codec:
         try:
             parsed = json.loads(text)
         except ValueError as exc:
-            raise EncodeError(f"not JSON: {exc}", type_name=type_name, rule="ENC-006") from None
+            raise EncodeError(self.reason, "ENC-006", f"not JSON: {exc}", type_name=type_name) from None
         # asn1tools' JER decoder drops members it does not know and fails on
         # wrong JSON kinds with Python's own messages: check the shape first,
         # naming the field path [ENC-006], [ENC-020].
         shape = self.jer._types[type_name]._type
-        _check_jer_shape(shape, parsed, type_name, type_name)
+        _check_jer_shape(shape, parsed, type_name, type_name, self.reason)
         try:
             value = self.jer.decode(type_name, json.dumps(parsed).encode())
         except Exception as exc:
             path, reason = _split_asn1tools_error(exc, type_name)
-            raise EncodeError(reason, type_name=type_name, path=path, rule="ENC-006") from None
+            raise EncodeError(self.reason, "ENC-006", reason, type_name=type_name, path=path) from None
         # asn1tools' JER decoder is lenient (missing members, wrong types pass),
         # so the value is validated by encoding it once.
         try:
             self.encode(type_name, value)
         except EncodeError as exc:
-            raise EncodeError(exc.reason, type_name=type_name, path=exc.path, rule="ENC-006") from None
+            raise EncodeError(exc.reason, "ENC-006", exc.detail, type_name=type_name, path=exc.path) from None
         return value
 
     def to_json_obj(self, type_name: str, value: Any) -> Any:
@@ -271,7 +290,7 @@ class Codec:
             return json.loads(self.jer.encode(type_name, value))
         except Exception as exc:
             path, reason = _split_asn1tools_error(exc, type_name)
-            raise EncodeError(reason, type_name=type_name, path=path, rule="ENC-006") from None
+            raise EncodeError(self.reason, "ENC-006", reason, type_name=type_name, path=path) from None
 
 
 def _show(value: Any) -> str:
@@ -285,11 +304,11 @@ def _show(value: Any) -> str:
     return f"{kind} {text}" if not isinstance(value, (dict, list)) or len(text) <= 40 else kind
 
 
-def _jer_error(path: str, type_name: str, reason: str, rule: str = "ENC-006") -> EncodeError:
-    return EncodeError(reason, type_name=type_name, path=path, rule=rule)
+def _jer_error(code: Reason, path: str, type_name: str, detail: str, rule: str = "ENC-006") -> EncodeError:
+    return EncodeError(code, rule, detail, type_name=type_name, path=path)
 
 
-def _check_jer_shape(t: Any, value: Any, path: str, type_name: str) -> None:
+def _check_jer_shape(t: Any, value: Any, path: str, type_name: str, code: Reason) -> None:
     """Check a parsed JSON value against a compiled JER type of asn1tools,
     iteratively: an unknown member of a SEQUENCE (a misspelled field,
     silently dropped by the JER decoder) is an error [ENC-020]; a missing
@@ -302,58 +321,58 @@ def _check_jer_shape(t: Any, value: Any, path: str, type_name: str) -> None:
         kind = type(t).__name__
         if kind in ("Sequence", "Set"):
             if not isinstance(v, dict):
-                raise _jer_error(where, type_name, f"expected an object (a SEQUENCE), got {_show(v)}")
+                raise _jer_error(code, where, type_name, f"expected an object (a SEQUENCE), got {_show(v)}")
             members = {m.name: m for m in t.members}
             for key in v:
                 if key not in members:
                     hint = _suggest(key, list(members))
                     known = ", ".join(members)
-                    raise _jer_error(f"{where}.{key}", type_name, f"unknown field{hint}; the fields here are {known}", "ENC-020")
+                    raise _jer_error(code, f"{where}.{key}", type_name, f"unknown field{hint}; the fields here are {known}", "ENC-020")
             for m in reversed(t.members):
                 if m.name in v:
                     stack.append((m, v[m.name], f"{where}.{m.name}"))
                 elif not (m.optional or m.has_default()):
-                    raise _jer_error(f"{where}.{m.name}", type_name, "missing (a required field)")
+                    raise _jer_error(code, f"{where}.{m.name}", type_name, "missing (a required field)")
         elif kind == "Choice":
             names = [m.name for m in t.members]
             if not isinstance(v, dict) or len(v) != 1:
-                raise _jer_error(where, type_name, f"expected an object with one of {', '.join(names)}, got {_show(v)}")
+                raise _jer_error(code, where, type_name, f"expected an object with one of {', '.join(names)}, got {_show(v)}")
             (key, inner), = v.items()
             if key not in t.name_to_member:
                 hint = _suggest(key, names)
-                raise _jer_error(f"{where}.{key}", type_name, f"unknown alternative{hint}; the alternatives are {', '.join(names)}", "ENC-020")
+                raise _jer_error(code, f"{where}.{key}", type_name, f"unknown alternative{hint}; the alternatives are {', '.join(names)}", "ENC-020")
             stack.append((t.name_to_member[key], inner, f"{where}.{key}"))
         elif kind in ("SequenceOf", "SetOf"):
             if not isinstance(v, list):
-                raise _jer_error(where, type_name, f"expected a list, got {_show(v)}")
+                raise _jer_error(code, where, type_name, f"expected a list, got {_show(v)}")
             for i in range(len(v) - 1, -1, -1):
                 stack.append((t.element_type, v[i], f"{where}[{i}]"))
         elif kind == "Integer":
             if not isinstance(v, int) or isinstance(v, bool):
-                raise _jer_error(where, type_name, f"expected an integer, got {_show(v)}")
+                raise _jer_error(code, where, type_name, f"expected an integer, got {_show(v)}")
         elif kind == "Boolean":
             if not isinstance(v, bool):
-                raise _jer_error(where, type_name, f"expected true or false, got {_show(v)}")
+                raise _jer_error(code, where, type_name, f"expected true or false, got {_show(v)}")
         elif kind == "Null":
             if v is not None:
-                raise _jer_error(where, type_name, f"expected null, got {_show(v)}")
+                raise _jer_error(code, where, type_name, f"expected null, got {_show(v)}")
         elif kind == "Real":
             if not (isinstance(v, (int, float)) and not isinstance(v, bool)) and v not in ("INF", "-INF", "NaN", "-0"):
-                raise _jer_error(where, type_name, f"expected a number, got {_show(v)}")
+                raise _jer_error(code, where, type_name, f"expected a number, got {_show(v)}")
         elif kind == "Enumerated":
             if not isinstance(v, str):
-                raise _jer_error(where, type_name, f"expected an enumeration name (a string), got {_show(v)}")
+                raise _jer_error(code, where, type_name, f"expected an enumeration name (a string), got {_show(v)}")
         elif kind == "BitString" and getattr(t, "size", None) is None:
             if not (isinstance(v, dict) and set(v) == {"value", "length"} and _is_hex(v["value"]) and isinstance(v["length"], int) and not isinstance(v["length"], bool)):
-                raise _jer_error(where, type_name, f'expected {{"value": "hex", "length": bits}}, got {_show(v)}')
+                raise _jer_error(code, where, type_name, f'expected {{"value": "hex", "length": bits}}, got {_show(v)}')
         elif kind in ("BitString", "OctetString"):
             if not _is_hex(v):
-                raise _jer_error(where, type_name, f"expected a hex string, got {_show(v)}")
+                raise _jer_error(code, where, type_name, f"expected a hex string, got {_show(v)}")
         elif hasattr(t, "members") or hasattr(t, "element_type"):  # pragma: no cover - no such type in the modules
             continue
         elif kind.endswith("String") or kind in ("UTCTime", "GeneralizedTime", "ObjectIdentifier", "Date", "TimeOfDay", "DateTime"):
             if not isinstance(v, str):
-                raise _jer_error(where, type_name, f"expected a string, got {_show(v)}")
+                raise _jer_error(code, where, type_name, f"expected a string, got {_show(v)}")
 
 
 def _suggest(key: str, names: list[str]) -> str:
@@ -390,8 +409,51 @@ def _decode_with_length(spec: Any, codec: str, type_name: str, data: bytes) -> t
     length = max(1, (bits + 7) // 8)
     pad = length * 8 - bits
     if pad and int.from_bytes(data[length - 1 : length], "big") & ((1 << pad) - 1):
-        raise DecodeError("non-zero padding bits after the PDU", type_name=type_name, rule="ENC-003")
+        raise DecodeError(Reason.INVALID_PAYLOAD, "ENC-003", "non-zero padding bits after the PDU", type_name=type_name)
     return value, length
+
+
+def _members(t: Any) -> list[Any]:
+    """The members of a compiled SEQUENCE, SET or CHOICE (OER or PER form)."""
+    found = list(getattr(t, "root_members", None) or ()) + list(getattr(t, "additions", None) or ())
+    for table in ("root_index_to_member", "additions_index_to_member"):
+        found += list((getattr(t, table, None) or {}).values())
+    return found
+
+
+def _unencodable_extension(compiled: Any, value: Any, path: str, type_name: str) -> bool:
+    """Is the member at an encode error's field ``path`` (``Type.a.b[2]``) the
+    form asn1tools' decoders give an extension value they do not know, None
+    for an ENUMERATED or (None, None) for a CHOICE [ENC-007]?  The compiled
+    type is walked beside the value, so a None given for another type is not
+    taken for one."""
+    if not path.startswith(type_name):
+        return False
+    t = compiled
+    for part in path[len(type_name) :].replace("[", ".[").split(".")[1:]:
+        kind = type(t).__name__
+        if kind in ("Sequence", "Set", "Choice"):
+            member = next((m for m in _members(t) if getattr(m, "name", None) == part), None)
+            if member is None:
+                return False
+            if kind == "Choice":
+                if not (isinstance(value, tuple) and len(value) == 2 and value[0] == part):
+                    return False
+                value = value[1]
+            elif isinstance(value, dict) and part in value:
+                value = value[part]
+            else:
+                return False
+            t = member
+        elif kind in ("SequenceOf", "SetOf") and part[:1] == "[" and part[1:-1].isdigit():
+            i = int(part[1:-1])
+            if not (isinstance(value, list) and i < len(value)):
+                return False
+            t, value = t.element_type, value[i]
+        else:
+            return False
+    kind = type(t).__name__
+    return (kind == "Enumerated" and value is None) or (kind == "Choice" and value == (None, None))
 
 
 def _unknown_extension(value: Any, path: str, *, enumerations: bool) -> str | None:
@@ -503,10 +565,11 @@ def decode_pdu(data: bytes) -> tuple[str, dict[str, Any]]:
     """
     if data[:1] and data[0] != PROTOCOL_VERSION:
         raise DecodeError(
+            Reason.UNSUPPORTED_PROTOCOL_VERSION,
+            "ENC-005",
             f"unknown protocol version {data[0]} (this implementation speaks {PROTOCOL_VERSION})",
             type_name="V2vPdu",
             path="V2vPdu.protocolVersion",
-            rule="ENC-005",
         )
     return application().decode("V2vPdu", data)["message"]
 

@@ -16,8 +16,13 @@ older names stay importable as subclasses with the same constructor:
 :class:`~v2vproto.security.errors.SecurityError` (envelope, certificate,
 trust, PKI), :class:`~v2vproto.station.LocalProtocolError` (send-side
 refusals), :class:`~v2vproto.station.lifecycle.LifecycleError` (the
-transition table) and :class:`~v2vproto.station.peek.PeekError` (the payload
-header peek).
+transition table), :class:`~v2vproto.station.peek.PeekError` (the payload
+header peek), :class:`~v2vproto.codec.CodecError` with its
+:class:`~v2vproto.codec.DecodeError` and :class:`~v2vproto.codec.EncodeError`
+(the ASN.1 codec, adding the type and the field path) and
+:class:`~v2vproto.wsmp.FramingError` (WSMP framing, adding the octet
+offset).  Callers read the fields, never the text: ``str()`` of an error is
+for people.
 """
 
 from __future__ import annotations
@@ -31,8 +36,11 @@ class RuleError(Exception):
     """A protocol rule is broken: ``reason`` (registry code), ``rule`` (spec ID), ``detail``."""
 
     def __init__(self, reason: Reason, rule: str, detail: str = "") -> None:
-        # A rule ID holds no space and a detail nearly always does: this catches
-        # a call written in an older argument order (reason, detail, rule).
+        # A rule ID holds no space and a detail nearly always does, and the
+        # reason is a registry code: this catches a call written in an older
+        # argument order ((reason, detail, rule), or (detail, *, rule=...)).
+        if reason.__class__ is not Reason:
+            raise TypeError(f"RuleError(reason, rule, detail): {reason!r} is not a Reason")
         if " " in rule:
             raise TypeError(f"RuleError(reason, rule, detail): {rule!r} is not a rule ID")
         self.reason = reason

@@ -19,15 +19,17 @@ Two faces:
   802.11 LLC/SNAP) and to the UDP port :data:`WSM_UDP_PORT`, for building and
   inspecting captures.  Both produce the same bytes.
 
-Every failure is a :class:`FramingError` carrying a :class:`~v2vproto.reasons.Reason`
-and the spec rule it breaks.
+Every failure is a :class:`FramingError`, a :class:`~v2vproto.errors.RuleError`
+carrying a :class:`~v2vproto.reasons.Reason`, the spec rule it breaks and a detail.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import partial
 from typing import Iterable
 
+from .errors import RuleError
 from .reasons import Reason
 
 __all__ = [
@@ -80,24 +82,31 @@ TPID_PSID = 0
 TPID_PSID_EXT = 1
 
 
-class FramingError(ValueError):
-    """Bytes are not a WSMP packet we accept, or a value cannot be framed.
+class FramingError(RuleError, ValueError):
+    """Bytes are not a WSMP packet we accept, or a value cannot be framed: a
+    :class:`~v2vproto.errors.RuleError` ``(reason, rule, detail)``.
 
-    ``reason`` is the verdict reason code, ``rule`` the spec rule broken and
-    ``offset`` the octet where the problem was found (None when not about a
-    position).
+    ``reason`` is the verdict reason code, ``rule`` the spec rule broken,
+    ``detail`` what is wrong and ``offset`` the octet where the problem was
+    found (None when not about a position).  (It stays a ``ValueError``, as
+    it always was.)
     """
 
-    def __init__(self, message: str, *, rule: str, reason: Reason = Reason.INVALID_INPUT, offset: int | None = None) -> None:
-        self.message = message
-        self.rule = rule
-        self.reason = reason
+    def __init__(self, reason: Reason, rule: str, detail: str = "", *, offset: int | None = None) -> None:
+        super().__init__(reason, rule, detail)
         self.offset = offset
-        super().__init__(str(self))
+
+    @property
+    def message(self) -> str:
+        """The detail, under its older name."""
+        return self.detail
 
     def __str__(self) -> str:
         where = f" at octet {self.offset}" if self.offset is not None else ""
-        return f"framing error{where}: {self.message} [{self.rule}]"
+        return f"framing error{where}: {self.detail} [{self.rule}]"
+
+    def __reduce__(self) -> tuple[object, ...]:
+        return (partial(type(self), offset=self.offset), (self.reason, self.rule, self.detail))
 
 
 # -- p-encoding of PSIDs (IEEE 1609.3-2016 4.1.2, IEEE 1609.12) ---------------
@@ -114,7 +123,7 @@ _P_PREFIX = (0x00, 0x8000, 0xC00000, 0xE0000000)
 def p_encode_psid(psid: int) -> bytes:
     """The p-encoding of ``psid`` (1-4 octets) [WSM-004]."""
     if not isinstance(psid, int) or isinstance(psid, bool) or not 0 <= psid <= MAX_PSID:
-        raise FramingError(f"PSID {psid!r} is outside 0..0x{MAX_PSID:X} and cannot be p-encoded", rule="WSM-004")
+        raise FramingError(Reason.INVALID_INPUT, "WSM-004", f"PSID {psid!r} is outside 0..0x{MAX_PSID:X} and cannot be p-encoded")
     for n in (1, 2, 3, 4):
         if n == 4 or psid < _P_OFFSETS[n]:
             return (_P_PREFIX[n - 1] | (psid - _P_OFFSETS[n - 1])).to_bytes(n, "big")
@@ -124,7 +133,7 @@ def p_encode_psid(psid: int) -> bytes:
 def p_decode_psid(buf: bytes, offset: int = 0) -> tuple[int, int]:
     """Decode a p-encoded PSID at ``offset``: (psid, offset after it) [WSM-004]."""
     if offset >= len(buf):
-        raise FramingError("packet ends before the PSID", rule="WSM-004", offset=offset)
+        raise FramingError(Reason.INVALID_INPUT, "WSM-004", "packet ends before the PSID", offset=offset)
     first = buf[offset]
     if first < 0x80:
         return first, offset + 1
@@ -135,10 +144,10 @@ def p_decode_psid(buf: bytes, offset: int = 0) -> tuple[int, int]:
     elif first < 0xF0:
         n = 4
     else:
-        raise FramingError(f"invalid PSID p-encoding: first octet 0x{first:02X} (1111xxxx)", rule="WSM-004", offset=offset)
+        raise FramingError(Reason.INVALID_INPUT, "WSM-004", f"invalid PSID p-encoding: first octet 0x{first:02X} (1111xxxx)", offset=offset)
     end = offset + n
     if end > len(buf):
-        raise FramingError(f"packet ends inside the {n}-octet PSID", rule="WSM-004", offset=offset)
+        raise FramingError(Reason.INVALID_INPUT, "WSM-004", f"packet ends inside the {n}-octet PSID", offset=offset)
     value = int.from_bytes(buf[offset:end], "big") - _P_PREFIX[n - 1]
     return value + _P_OFFSETS[n - 1], end
 
@@ -149,7 +158,7 @@ def p_decode_psid(buf: bytes, offset: int = 0) -> tuple[int, int]:
 def encode_length(value: int, *, rule: str = "WSM-006") -> bytes:
     """The shortest length-and-count encoding of ``value`` (0..16383)."""
     if not 0 <= value <= MAX_WSM_LENGTH:
-        raise FramingError(f"{value} is outside 0..{MAX_WSM_LENGTH} (length-and-count encoding)", rule=rule)
+        raise FramingError(Reason.INVALID_INPUT, rule, f"{value} is outside 0..{MAX_WSM_LENGTH} (length-and-count encoding)")
     if value < 0x80:
         return bytes((value,))
     return (0x8000 | value).to_bytes(2, "big")
@@ -162,17 +171,17 @@ def decode_length(buf: bytes, offset: int, *, what: str = "WSM Length", rule: st
     value below 128 is not the canonical encoding; both are rejected.
     """
     if offset >= len(buf):
-        raise FramingError(f"packet ends before the {what}", rule=rule, offset=offset)
+        raise FramingError(Reason.INVALID_INPUT, rule, f"packet ends before the {what}", offset=offset)
     first = buf[offset]
     if first < 0x80:
         return first, offset + 1
     if first >= 0xC0:
-        raise FramingError(f"invalid {what} encoding: first octet 0x{first:02X} (11xxxxxx)", rule=rule, offset=offset)
+        raise FramingError(Reason.INVALID_INPUT, rule, f"invalid {what} encoding: first octet 0x{first:02X} (11xxxxxx)", offset=offset)
     if offset + 2 > len(buf):
-        raise FramingError(f"packet ends inside the two-octet {what}", rule=rule, offset=offset)
+        raise FramingError(Reason.INVALID_INPUT, rule, f"packet ends inside the two-octet {what}", offset=offset)
     value = ((first & 0x3F) << 8) | buf[offset + 1]
     if value < 0x80:
-        raise FramingError(f"non-minimal two-octet {what} for {value}", rule=rule, offset=offset)
+        raise FramingError(Reason.INVALID_INPUT, rule, f"non-minimal two-octet {what} for {value}", offset=offset)
     return value, offset + 2
 
 
@@ -226,10 +235,10 @@ def _encode_elements(elements: Iterable[tuple[int, bytes]], rule: str) -> bytes:
     out = bytearray(encode_length(len(items), rule=rule))
     for element_id, value in items:
         if not 0 <= element_id <= 0xFF:
-            raise FramingError(f"WAVE element ID {element_id} is not one octet", rule=rule)
+            raise FramingError(Reason.INVALID_INPUT, rule, f"WAVE element ID {element_id} is not one octet")
         value = bytes(value)
         if element_id in _ONE_OCTET_ELEMENTS and len(value) != 1:
-            raise FramingError(f"{_ELEMENT_NAMES[element_id]} element must be one octet, got {len(value)}", rule=rule)
+            raise FramingError(Reason.INVALID_INPUT, rule, f"{_ELEMENT_NAMES[element_id]} element must be one octet, got {len(value)}")
         out.append(element_id)
         out += encode_length(len(value), rule=rule)
         out += value
@@ -241,14 +250,14 @@ def _decode_elements(buf: bytes, offset: int, rule: str, where: str) -> tuple[tu
     elements = []
     for _ in range(count):
         if offset >= len(buf):
-            raise FramingError(f"packet ends inside the {where} extension ({count} element(s) announced)", rule=rule, offset=offset)
+            raise FramingError(Reason.INVALID_INPUT, rule, f"packet ends inside the {where} extension ({count} element(s) announced)", offset=offset)
         element_id = buf[offset]
         length, start = decode_length(buf, offset + 1, what=f"{where} extension element length", rule=rule)
         end = start + length
         if end > len(buf):
-            raise FramingError(f"{where} extension element {element_id} runs past the packet", rule=rule, offset=offset)
+            raise FramingError(Reason.INVALID_INPUT, rule, f"{where} extension element {element_id} runs past the packet", offset=offset)
         if element_id in _ONE_OCTET_ELEMENTS and length != 1:
-            raise FramingError(f"{_ELEMENT_NAMES[element_id]} element must be one octet, got {length}", rule=rule, offset=offset)
+            raise FramingError(Reason.INVALID_INPUT, rule, f"{_ELEMENT_NAMES[element_id]} element must be one octet, got {length}", offset=offset)
         elements.append((element_id, bytes(buf[start:end])))
         offset = end
     return tuple(elements), offset
@@ -274,20 +283,20 @@ def wrap_wsm(
     elements: list[tuple[int, bytes]] = []
     if channel is not None:
         if not 0 <= channel <= 255:
-            raise FramingError(f"channel number {channel} is not one octet", rule="WSM-002")
+            raise FramingError(Reason.INVALID_INPUT, "WSM-002", f"channel number {channel} is not one octet")
         elements.append((ELEMENT_CHANNEL_NUMBER, bytes((channel,))))
     if data_rate is not None:
         if not 0 <= data_rate <= 255:
-            raise FramingError(f"data rate {data_rate} is not one octet", rule="WSM-002")
+            raise FramingError(Reason.INVALID_INPUT, "WSM-002", f"data rate {data_rate} is not one octet")
         elements.append((ELEMENT_DATA_RATE, bytes((data_rate,))))
     if tx_power is not None:
         if not -128 <= tx_power <= 127:
-            raise FramingError(f"transmit power {tx_power} dBm is outside -128..127", rule="WSM-002")
+            raise FramingError(Reason.INVALID_INPUT, "WSM-002", f"transmit power {tx_power} dBm is outside -128..127")
         elements.append((ELEMENT_TRANSMIT_POWER, tx_power.to_bytes(1, "big", signed=True)))
     elements.extend((eid, bytes(v)) for eid, v in extra_elements)
     data = bytes(data)
     if len(data) > MAX_WSM_LENGTH:
-        raise FramingError(f"WSM data of {len(data)} octets exceeds {MAX_WSM_LENGTH}", rule="WSM-006")
+        raise FramingError(Reason.INVALID_INPUT, "WSM-006", f"WSM data of {len(data)} octets exceeds {MAX_WSM_LENGTH}")
     if elements:
         head = bytes((0x08 | WSMP_VERSION,)) + _encode_elements(elements, "WSM-002")
     else:
@@ -304,28 +313,28 @@ def unwrap_wsm(frame: bytes, *, allow_trailing: bool = False) -> tuple[int, byte
     """
     n = len(frame)
     if n == 0:
-        raise FramingError("empty input: no WSMP N-header", rule="WSM-001", offset=0)
+        raise FramingError(Reason.INVALID_INPUT, "WSM-001", "empty input: no WSMP N-header", offset=0)
     first = frame[0]
     version = first & 0x07
     subtype = first >> 4
     if version != WSMP_VERSION:
         raise FramingError(
+            Reason.UNSUPPORTED_PROTOCOL_VERSION,
+            "WSM-001",
             f"WSMP version {version} (this implementation speaks {WSMP_VERSION})",
-            rule="WSM-001",
-            reason=Reason.UNSUPPORTED_PROTOCOL_VERSION,
             offset=0,
         )
     if subtype != 0:
-        raise FramingError(f"WSMP subtype {subtype} (only 0, null networking, is used)", rule="WSM-001", offset=0)
+        raise FramingError(Reason.INVALID_INPUT, "WSM-001", f"WSMP subtype {subtype} (only 0, null networking, is used)", offset=0)
     offset = 1
     n_ext: tuple[tuple[int, bytes], ...] = ()
     if first & 0x08:
         n_ext, offset = _decode_elements(frame, offset, "WSM-002", "N-header")
     if offset >= n:
-        raise FramingError("packet ends before the TPID", rule="WSM-003", offset=offset)
+        raise FramingError(Reason.INVALID_INPUT, "WSM-003", "packet ends before the TPID", offset=offset)
     tpid = frame[offset]
     if tpid > TPID_PSID_EXT:
-        raise FramingError(f"TPID {tpid} (only 0 and 1, PSID addressing, are accepted)", rule="WSM-003", offset=offset)
+        raise FramingError(Reason.INVALID_INPUT, "WSM-003", f"TPID {tpid} (only 0 and 1, PSID addressing, are accepted)", offset=offset)
     psid, offset = p_decode_psid(frame, offset + 1)
     t_ext: tuple[tuple[int, bytes], ...] = ()
     if tpid == TPID_PSID_EXT:
@@ -333,9 +342,9 @@ def unwrap_wsm(frame: bytes, *, allow_trailing: bool = False) -> tuple[int, byte
     length, offset = decode_length(frame, offset)
     end = offset + length
     if end > n:
-        raise FramingError(f"WSM Length says {length} octets but only {n - offset} follow", rule="WSM-007", offset=offset)
+        raise FramingError(Reason.INVALID_INPUT, "WSM-007", f"WSM Length says {length} octets but only {n - offset} follow", offset=offset)
     if end < n and not allow_trailing:
-        raise FramingError(f"{n - end} trailing octet(s) after the WSM data", rule="WSM-007", offset=end)
+        raise FramingError(Reason.INVALID_INPUT, "WSM-007", f"{n - end} trailing octet(s) after the WSM data", offset=end)
     header = WsmHeader(subtype, version, tpid, psid, n_ext, t_ext, offset, length)
     return psid, bytes(frame[offset:end]), header
 

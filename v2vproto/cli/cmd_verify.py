@@ -129,7 +129,7 @@ def decode_signed_record(data: bytes) -> dict[str, Any]:
         message = codec.decode_pdu(env.payload)
     except codec.DecodeError as exc:
         record["ok"] = False
-        record["error"] = {"path": f"Ieee1609Dot2Data.payload.{exc.path}", "reason": exc.reason, "rule": exc.rule}
+        record["error"] = {"path": f"Ieee1609Dot2Data.payload.{exc.path}", "reason": exc.detail, "rule": exc.rule}
         return record
     value = {"protocolVersion": codec.PROTOCOL_VERSION, "message": message}
     record.update(ok=True, type="Ieee1609Dot2Data", message=message[0], envelope=env.describe())

@@ -169,7 +169,7 @@ class FrameDecoder:
         try:
             value = codec.application().decode(self.type_name, data)
         except codec.DecodeError as exc:
-            d.record.update(ok=False, error={"stage": "payload", "path": exc.path, "reason": exc.reason, "rule": exc.rule})
+            d.record.update(ok=False, error={"stage": "payload", "path": exc.path, "reason": exc.detail, "rule": exc.rule})
             return
         d.record.update(ok=True, type=self.type_name)
         d.value = codec.to_json(self.type_name, value)
@@ -208,7 +208,7 @@ class FrameDecoder:
             message = codec.decode_pdu(payload)
         except codec.DecodeError as exc:
             path = f"Ieee1609Dot2Data.payload.{exc.path}" if env is not None else exc.path
-            rec.update(ok=False, error={"stage": "payload", "path": path, "reason": exc.reason, "rule": exc.rule})
+            rec.update(ok=False, error={"stage": "payload", "path": path, "reason": exc.detail, "rule": exc.rule})
             return
         kind, body = message
         d.kind = kind

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from functools import partial
+
 from ..reasons import Reason
 from ..wsmp import FramingError
 
@@ -9,7 +11,9 @@ __all__ = ["CaptureCorrupt", "CaptureError", "CaptureTruncated", "FrameError"]
 
 
 class FrameError(FramingError):
-    """A record that does not unwrap to a WSMP packet we accept.
+    """A record that does not unwrap to a WSMP packet we accept: a
+    :class:`~v2vproto.wsmp.FramingError` ``(reason, rule, detail)`` that also
+    names the record (``index``, ``timestamp_ns``, ``linktype``).
 
     ``not_wsmp`` is True when the frame is simply something else (ARP, another
     UDP port, an unsupported link type): callers usually skip those quietly.
@@ -17,10 +21,10 @@ class FrameError(FramingError):
 
     def __init__(
         self,
-        message: str,
-        *,
+        reason: Reason,
         rule: str,
-        reason: Reason = Reason.INVALID_INPUT,
+        detail: str = "",
+        *,
         offset: int | None = None,
         index: int = -1,
         timestamp_ns: int = 0,
@@ -31,12 +35,16 @@ class FrameError(FramingError):
         self.timestamp_ns = timestamp_ns
         self.linktype = linktype
         self.not_wsmp = not_wsmp
-        super().__init__(message, rule=rule, reason=reason, offset=offset)
+        super().__init__(reason, rule, detail, offset=offset)
 
     def __str__(self) -> str:
         where = f" at octet {self.offset}" if self.offset is not None else ""
         frame = f"frame {self.index + 1}" if self.index >= 0 else "frame"
-        return f"{frame}{where}: {self.message} [{self.rule}]"
+        return f"{frame}{where}: {self.detail} [{self.rule}]"
+
+    def __reduce__(self) -> tuple[object, ...]:
+        keywords = {"offset": self.offset, "index": self.index, "timestamp_ns": self.timestamp_ns, "linktype": self.linktype, "not_wsmp": self.not_wsmp}
+        return (partial(type(self), **keywords), (self.reason, self.rule, self.detail))
 
 
 class CaptureError(Exception):

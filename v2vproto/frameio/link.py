@@ -87,7 +87,7 @@ class _Link:
 
 
 def _err(msg: str, *, offset: int | None = None, not_wsmp: bool = False, rule: str = "WSM-009") -> FrameError:
-    return FrameError(msg, rule=rule, offset=offset, not_wsmp=not_wsmp)
+    return FrameError(Reason.INVALID_INPUT, rule, msg, offset=offset, not_wsmp=not_wsmp)
 
 
 def _ethertype_payload(ethertype: int, buf: bytes, off: int, link: _Link, udp_port: int) -> tuple[int, int, bool]:
@@ -294,15 +294,15 @@ def unwrap_link(linktype: int, frame: bytes, *, udp_port: int = WSM_UDP_PORT) ->
     elif linktype == LINKTYPE_LINUX_SLL2:
         start, end, trailing = _sll(frame, 0, link, udp_port, 2)
     else:
-        raise FrameError(f"link type {linktype} is not supported", rule="WSM-011", linktype=linktype, not_wsmp=True)
+        raise FrameError(Reason.INVALID_INPUT, "WSM-011", f"link type {linktype} is not supported", linktype=linktype, not_wsmp=True)
     body = frame[start:end]
     try:
         psid, data, header = unwrap_wsm(body, allow_trailing=trailing)
     except FramingError as exc:
         raise FrameError(
-            exc.message,
-            rule=exc.rule,
-            reason=exc.reason,
+            exc.reason,
+            exc.rule,
+            exc.detail,
             offset=None if exc.offset is None else start + exc.offset,
         ) from None
     wsm = body[: header.header_length + header.wsm_length]

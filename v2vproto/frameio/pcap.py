@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any, NamedTuple
 
+from ..reasons import Reason
 from ..wsmp import WSM_UDP_PORT, WsmHeader
 from .errors import CaptureCorrupt, CaptureError, CaptureTruncated, FrameError
 from .formats import PCAP_MAGICS, PCAP_NANO_MAGICS, PCAPNG_MAGIC
@@ -257,8 +258,8 @@ class CaptureReader:
                     yield CaptureTruncated(f"{self.name}: file ends inside record {index + 1} ({got} of {caplen} octets)", offset=start, records=index)
                     return
                 yield FrameError(
-                    f"record of {caplen} octets is larger than any WSMP frame (read at most {MAX_RECORD})",
-                    rule="DEC-044", index=index, timestamp_ns=ts_ns, linktype=self.linktype or -1,
+                    Reason.INVALID_INPUT, "DEC-044", f"record of {caplen} octets is larger than any WSMP frame (read at most {MAX_RECORD})",
+                    index=index, timestamp_ns=ts_ns, linktype=self.linktype or -1,
                 )  # fmt: skip
                 index += 1
                 continue
@@ -377,8 +378,8 @@ class CaptureReader:
                     return
                 if btype in (_EPB, _SPB, _PB):
                     yield FrameError(
-                        f"packet block of {blen} octets exceeds the {MAX_BLOCK}-octet bound (not read)",
-                        rule="DEC-044", index=self.records,
+                        Reason.INVALID_INPUT, "DEC-044", f"packet block of {blen} octets exceeds the {MAX_BLOCK}-octet bound (not read)",
+                        index=self.records,
                     )  # fmt: skip
                     self.records += 1
                 elif btype == _IDB:
@@ -410,7 +411,7 @@ class CaptureReader:
         e = self._endian
         if btype == _SPB:
             if len(body) < 4:
-                return FrameError(f"simple packet block at octet {start} is too short", rule="WSM-011", index=index)
+                return FrameError(Reason.INVALID_INPUT, "WSM-011", f"simple packet block at octet {start} is too short", index=index)
             (wirelen,) = struct.unpack_from(e + "I", body)
             ifid, ticks, opts_at = 0, None, None
             itf = self._interfaces[0] if self._interfaces else None
@@ -419,7 +420,7 @@ class CaptureReader:
         else:
             fixed = 20
             if len(body) < fixed:
-                return FrameError(f"packet block at octet {start} is shorter than its fixed fields", rule="WSM-011", index=index)
+                return FrameError(Reason.INVALID_INPUT, "WSM-011", f"packet block at octet {start} is shorter than its fixed fields", index=index)
             if btype == _EPB:
                 ifid, high, low, caplen, wirelen = struct.unpack_from(e + "IIIII", body)
             else:  # the obsolete Packet Block
@@ -433,14 +434,14 @@ class CaptureReader:
         if itf is not None and ticks is not None:
             ts_ns = ticks * itf.tsresol_num // itf.tsresol_den + itf.tsoffset_ns
         if itf is None:
-            return FrameError(f"packet block at octet {start} names interface {ifid}, which no interface block describes", rule="WSM-011", index=index, timestamp_ns=ts_ns)
+            return FrameError(Reason.INVALID_INPUT, "WSM-011", f"packet block at octet {start} names interface {ifid}, which no interface block describes", index=index, timestamp_ns=ts_ns)
         if data_at + caplen > len(body):  # [DEC-044]
             return FrameError(
-                f"captured length {caplen} exceeds its {len(body) + 12}-octet block at octet {start}",
-                rule="DEC-044", index=index, timestamp_ns=ts_ns, linktype=linktype,
+                Reason.INVALID_INPUT, "DEC-044", f"captured length {caplen} exceeds its {len(body) + 12}-octet block at octet {start}",
+                index=index, timestamp_ns=ts_ns, linktype=linktype,
             )  # fmt: skip
         if caplen > MAX_RECORD:
-            return FrameError(f"record of {caplen} octets is larger than any WSMP frame", rule="DEC-044", index=index, timestamp_ns=ts_ns, linktype=linktype)
+            return FrameError(Reason.INVALID_INPUT, "DEC-044", f"record of {caplen} octets is larger than any WSMP frame", index=index, timestamp_ns=ts_ns, linktype=linktype)
         comments: tuple[str, ...] = ()
         if opts_at is not None and opts_at < len(body):
             comments = tuple(_text(v) for code, v in self._options(body, opts_at) if code == _OPT_COMMENT)
@@ -484,7 +485,7 @@ def unwrap_record(rec: RawRecord, udp_port: int = WSM_UDP_PORT) -> WsmRecord | F
     except FrameError as exc:
         exc.index, exc.timestamp_ns, exc.linktype = rec.index, rec.timestamp_ns, rec.linktype
         if caplen < rec.wire_length:  # cut by the snap length: only whole frames can be checked
-            exc.message += f" (captured {caplen} of {rec.wire_length} octets)"
+            exc.detail += f" (captured {caplen} of {rec.wire_length} octets)"
         return exc
     meta = FrameMeta(
         index=rec.index,

@@ -316,7 +316,7 @@ class FrameSource:
             item.index,
             None,
             rx_ns=item.timestamp_ns or None,
-            error={"stage": "link", "path": "", "reason": item.message, "rule": item.rule, "offset": item.offset},
+            error={"stage": "link", "path": "", "reason": item.detail, "rule": item.rule, "offset": item.offset},
             not_wsmp=item.not_wsmp,
         )
 

@@ -224,7 +224,9 @@ def _signer(st: ReferenceStation, f: Frame, now: int) -> None:
     try:
         # the envelope parse hashed the signer certificate already; neither
         # decode is cached here (only a frame whose signature verifies is)
-        f.cert = store.certificate_from_bytes(sf.signer_certificate or b"", digest=sf.signer_digest, decoded=sf.certificates[0])
+        # (a SignedFrame built by hand may carry no read certificates: they are read here)
+        read = sf.certificates[0] if sf.certificates else None
+        f.cert = store.certificate_from_bytes(sf.signer_certificate or b"", digest=sf.signer_digest, decoded=read)
     except SecurityError as exc:
         raise RuleError(exc.reason, "TRU-001", f"{exc.detail} [{exc.rule}]") from None
 
@@ -236,7 +238,8 @@ def _chain(st: ReferenceStation, f: Frame, now: int) -> None:
     if sf.extra_certificates:  # usually none
         try:
             extras = tuple(
-                store.certificate_from_bytes(extra, decoded=read) for extra, read in zip(sf.extra_certificates, sf.certificates[1:])
+                store.certificate_from_bytes(extra, decoded=read)
+                for extra, read in zip(sf.extra_certificates, sf.certificates[1:] or (None,) * len(sf.extra_certificates))
             )
         except SecurityError as exc:
             raise RuleError(exc.reason, "TRU-001", f"{exc.detail} [{exc.rule}]") from None
