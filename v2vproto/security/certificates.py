@@ -283,48 +283,28 @@ class Certificate:
     def build(cls, coer: bytes, value: dict[str, Any], tbs_octets: bytes) -> Certificate:
         """A certificate from its octets and the value the strict reader read
         from them (:func:`read_parts`); checks what the reader leaves to
-        semantics (duplicate PSIDs)."""
+        semantics (duplicate PSIDs).
+
+        Only what every carried certificate needs is made here: its hashes,
+        issuer and signature.  The rest (permissions, validity, identity,
+        key) is made from the value on first use (:meth:`__getattr__`), so a
+        frame carrying certificates nobody will look at (an issuer nobody
+        knows, a check that fails first) costs their read and their hash,
+        not their interpretation [SEC-008]."""
+        perms = value["toBeSigned"].get("appPermissions", ())
+        if len(perms) > 1 and len({entry["psid"] for entry in perms}) != len(perms):
+            seen: set[int] = set()
+            for entry in perms:  # name the first PSID met twice
+                if entry["psid"] in seen:
+                    raise CertificateError(
+                        Reason.INVALID_CERTIFICATE, "PKI-001", f"PSID {entry['psid']} appears twice in appPermissions"
+                    )
+                seen.add(entry["psid"])
+        id_kind, id_value = value["toBeSigned"]["id"]
+        if id_kind == "binaryId" and len(id_value) != 4:
+            raise CertificateError(Reason.INVALID_CERTIFICATE, "PKI-003", "binaryId must be the 4-octet station ID")
         sig = value["signature"][1]
-        r, s = bytes(sig["rSig"][1]), bytes(sig["sSig"])
         issuer_kind, issuer_value = value["issuer"]
-        issuer_digest = None if issuer_kind == "self" else bytes(issuer_value)
-        tbs = value["toBeSigned"]
-        psid_ssps: dict[int, bytes | None] = {}
-        for entry in tbs.get("appPermissions", ()):
-            if entry["psid"] in psid_ssps:
-                raise CertificateError(
-                    Reason.INVALID_CERTIFICATE, "PKI-001", f"PSID {entry['psid']} appears twice in appPermissions"
-                )
-            ssp = entry.get("ssp")
-            if ssp is None:
-                psid_ssps[entry["psid"]] = None
-            elif ssp[0] == "bitmapSsp":
-                psid_ssps[entry["psid"]] = bytes(ssp[1])
-            else:  # an opaque SSP is never read as a bitmap [PKI-010]
-                psid_ssps[entry["psid"]] = OpaqueSsp(ssp[1])
-        groups = tbs.get("certIssuePermissions")
-        issue = () if not groups else tuple(
-            IssuePermission(
-                psids=_ranges(g["subjectPermissions"]),
-                min_chain_length=g.get("minChainLength", 1),
-                chain_length_range=g.get("chainLengthRange", 0),
-                app=bool(g.get("eeType", (b"\x80", 8))[0][0] & 0x80),
-            )
-            for g in groups
-        )
-        period = tbs["validityPeriod"]
-        unit, count = period["duration"]
-        start = period["start"]
-        end = start + int(count * DURATION_SECONDS[unit])
-        station_id = None
-        name = None
-        id_kind, id_value = tbs["id"]
-        if id_kind == "binaryId":
-            if len(id_value) != 4:
-                raise CertificateError(Reason.INVALID_CERTIFICATE, "PKI-003", "binaryId must be the 4-octet station ID")
-            station_id = int.from_bytes(id_value, "big")
-        elif id_kind == "name":
-            name = id_value
         digest = hashlib.sha256(coer).digest()
         # the fields in one step (a frozen dataclass's __init__ sets them one by
         # one through object.__setattr__; this runs for every carried certificate)
@@ -335,17 +315,19 @@ class Certificate:
             tbs_octets=tbs_octets,
             hashed_id8=digest[-8:],
             hashed_id3=digest[-3:],
-            public_key=LazyPublicKey(*tbs["verifyKeyIndicator"][1][1]),
-            issuer_digest=issuer_digest,
-            validity=(start, end),
-            psid_ssps=psid_ssps,
-            issue_permissions=issue,
-            station_id=station_id,
-            name=name,
-            signature=(r, s),
+            issuer_digest=None if issuer_kind == "self" else bytes(issuer_value),
+            signature=(bytes(sig["rSig"][1]), bytes(sig["sSig"])),
+            sha256=digest,  # the cached_property, computed once here
         )
-        cert.__dict__["sha256"] = digest  # the cached_property, computed once here
         return cert
+
+    def __getattr__(self, name: str) -> Any:
+        # only for the fields :meth:`build` leaves to first use (never for
+        # private or special names, so copy and pickle see a plain instance)
+        if name not in _DEFERRED:
+            raise AttributeError(name)
+        self.__dict__.update(_interpret(self.__dict__["value"]))
+        return self.__dict__[name]
 
     def describe(self) -> dict[str, Any]:
         """A JSON-ready summary."""
@@ -358,6 +340,48 @@ class Certificate:
             "appPermissions": {str(p): (s.hex() if s is not None else None) for p, s in self.psid_ssps.items()},
             "ca": self.is_ca,
         }
+
+
+#: The :class:`Certificate` fields :meth:`Certificate.build` makes on first use.
+_DEFERRED = frozenset({"public_key", "validity", "psid_ssps", "issue_permissions", "station_id", "name"})
+
+
+def _interpret(value: dict[str, Any]) -> dict[str, Any]:
+    """The deferred fields of a certificate whose value the strict reader read
+    (which checked the profile: durations and permissions are of the profile
+    [PKI-001]; :meth:`Certificate.build` checked the rest)."""
+    tbs = value["toBeSigned"]
+    psid_ssps: dict[int, bytes | None] = {}
+    for entry in tbs.get("appPermissions", ()):
+        ssp = entry.get("ssp")
+        if ssp is None:
+            psid_ssps[entry["psid"]] = None
+        elif ssp[0] == "bitmapSsp":
+            psid_ssps[entry["psid"]] = bytes(ssp[1])
+        else:  # an opaque SSP is never read as a bitmap [PKI-010]
+            psid_ssps[entry["psid"]] = OpaqueSsp(ssp[1])
+    groups = tbs.get("certIssuePermissions")
+    issue = () if not groups else tuple(
+        IssuePermission(
+            psids=_ranges(g["subjectPermissions"]),
+            min_chain_length=g.get("minChainLength", 1),
+            chain_length_range=g.get("chainLengthRange", 0),
+            app=bool(g.get("eeType", (b"\x80", 8))[0][0] & 0x80),
+        )
+        for g in groups
+    )
+    period = tbs["validityPeriod"]
+    unit, count = period["duration"]
+    start = period["start"]
+    id_kind, id_value = tbs["id"]
+    return {
+        "public_key": LazyPublicKey(*tbs["verifyKeyIndicator"][1][1]),
+        "validity": (start, start + int(count * DURATION_SECONDS[unit])),
+        "psid_ssps": psid_ssps,
+        "issue_permissions": issue,
+        "station_id": int.from_bytes(id_value, "big") if id_kind == "binaryId" else None,
+        "name": id_value if id_kind == "name" else None,
+    }
 
 
 @dataclass(frozen=True, eq=False)

@@ -337,9 +337,10 @@ def parse_envelope(frame: bytes, memo: CertificateMemo | None = None) -> SignedF
             certs = tuple(Certificate.build(frame[a:b], v, frame[ta:tb]) for a, b, v, ta, tb in parts)
         except CertificateError as exc:
             raise _bad(f"signer certificate: {exc.detail}", exc.reason, exc.rule) from None
-        if memo is not None:
-            for cert in certs:
-                memo.put(cert)
+        # the memo is looked up for one-certificate frames only (above), so only
+        # they fill it: a frame carrying a chain costs no memo work [SEC-007]
+        if memo is not None and count == 1:
+            memo.put(certs[0])
     if certs:
         signer_cert, extra = certs[0].coer, tuple(c.coer for c in certs[1:])
         digest = certs[0].hashed_id8
