@@ -29,10 +29,16 @@ from v2vproto.station import ReferenceStation, StationConfig
 from v2vproto.station.verdict import Outcome
 
 MAX_FRAME = 16_383
-#: best-of-N repetitions, and the margin over the bound (noise, the station's
-#: fixed per-frame work, the counting wrapper)
+#: best-of-N repetitions, and the margin over the spec's allowance: none
 REPEAT = 9
-MARGIN = 2.0
+MARGIN = 1.0
+#: ... except for four full certificates whose issuer nobody knows: the strict
+#: reader's pass over 16 KB of certificates and their four SHA-256s (needed to
+#: look for the issuer among them) are most of one verify's worth, and the
+#: whole reject measured 0.93-0.99 of a verify on the 2-core VM at load 9
+#: (1.1-1.7 before their interpretation was deferred); the cuts themselves are
+#: checked by counting below, which no load can disturb
+SLACK = {"four-full-certificates-unknown-issuer": 1.25}
 
 
 @cache
@@ -195,7 +201,7 @@ def test_rejecting_a_worst_input_costs_its_verifies_plus_one(name, verify_counte
     unit = _verify_unit()
     stations = lambda: ReferenceStation(StationConfig(psid=env().main.psid), _store(), env().credentials[1001])  # noqa: E731
     cost = _cpu(lambda st: st.receive(frame, T0), stations)
-    assert cost <= (needed + 1) * unit * MARGIN, f"{name}: {cost * 1e6:.0f} µs for {needed} verifies, unit {unit * 1e6:.0f} µs ({len(frame)} octets, {verdict.reason.name})"
+    assert cost <= (needed + 1) * unit * SLACK.get(name, MARGIN), f"{name}: {cost * 1e6:.0f} µs for {needed} verifies, unit {unit * 1e6:.0f} µs ({len(frame)} octets, {verdict.reason.name})"
 
 
 @pytest.mark.rule("SEC-008", "PKI-005")
@@ -231,6 +237,37 @@ def test_parsing_is_linear_and_reads_each_certificate_once(monkeypatch):
     station = ReferenceStation(StationConfig(psid=env().main.psid), _store(), env().credentials[1001])
     assert station.receive(frame, T0).reason is Reason.CERTIFICATE_NOT_FOUND
     assert len(reads) == 4  # parse and trust: each carried certificate read once, no second decode
+
+
+@pytest.mark.rule("SEC-008", "PKI-020")
+def test_certificates_nobody_looks_at_are_read_and_hashed_not_interpreted(monkeypatch):
+    """Four certificates under an issuer nobody knows: each is read once and
+    hashed once (the issuer is looked for among them), none is interpreted
+    (permissions, validity, key), and none fills the certificate memo, which
+    is looked up for one-certificate frames only [SEC-007]."""
+    station = ReferenceStation(StationConfig(psid=env().main.psid), _store(), env().credentials[1001])
+    interpreted = []
+    real = certificates._interpret
+    monkeypatch.setattr(certificates, "_interpret", lambda value: interpreted.append(1) or real(value))
+    v = station.receive(worst_inputs()["four-full-certificates-unknown-issuer"], T0)
+    assert (v.reason, v.rule) == (Reason.CERTIFICATE_NOT_FOUND, "TRU-002")
+    assert interpreted == [] and len(station._cert_memo) == 0
+    # a genuine certificate-signed beacon is accepted (the store's own copy of the
+    # ticket is used) and memoised
+    v = station.receive(env().beacon(OPERATOR, T0, 1, signer="certificate"), T0)
+    assert v.outcome is Outcome.ACCEPT and len(station._cert_memo) == 1
+
+
+@pytest.mark.rule("SEC-008", "PKI-023", "RCV-006")
+def test_a_fake_ca_under_the_real_root_costs_one_verify_its_own(verify_counter):
+    """The chain's links are checked from the anchor down: the fake CA's
+    signature by the root fails first, so the ticket it signed is never
+    verified with its key (nor its permissions judged by it)."""
+    station = ReferenceStation(StationConfig(psid=env().main.psid), _store(), env().credentials[1001])
+    verify_counter.clear()
+    v = station.receive(worst_inputs()["fake-ca-chain"], T0)
+    assert (v.reason, v.rule) == (Reason.CRYPTO_VERIFICATION_FAILURE, "TRU-002") and "does not verify" in v.detail
+    assert len(verify_counter) == 1
 
 
 # -- caches that unauthenticated input reaches [SEC-007] ------------------------------------

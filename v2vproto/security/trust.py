@@ -294,7 +294,10 @@ class TrustStore:
                 )
             chain.append(issuer)
             current = issuer
-        for depth in range(len(chain) - 1):
+        # links from the anchor down: an issuer is authenticated before its
+        # permissions judge, or its key verifies, the certificate below it, so
+        # a fake CA under a real root costs one verify, its own [SEC-008]
+        for depth in range(len(chain) - 2, -1, -1):
             child, parent = chain[depth], chain[depth + 1]
             if not parent.is_ca:
                 return ChainResult(
