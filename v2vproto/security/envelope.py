@@ -29,6 +29,7 @@ from typing import Any
 
 from cryptography.hazmat.primitives.asymmetric import ec
 
+from .._frozen import fast_init
 from ..reasons import Reason
 from . import _coer, _oer
 from .certificates import Certificate, Credential, read_parts
@@ -71,6 +72,7 @@ def encode_psid_p(psid: int) -> bytes:
     return p_encode_psid(psid)
 
 
+@fast_init  # the dataclass's own __init__, faster (built per frame)
 @dataclass(frozen=True)
 class Location:
     """A 1609.2 ThreeDLocation: 0.1 µdeg latitude/longitude, elevation in dm
@@ -81,6 +83,7 @@ class Location:
     elevation: int
 
 
+@fast_init  # the dataclass's own __init__, faster (built per frame)
 @dataclass(frozen=True)
 class SignatureValue:
     """An EcdsaP256Signature: r (the x value, 32 octets), s, and rSig's form."""
@@ -90,6 +93,7 @@ class SignatureValue:
     form: str = "x-only"
 
 
+@fast_init  # the dataclass's own __init__, faster (built per frame)
 @dataclass(frozen=True)
 class SignedFrame:
     """One parsed envelope.  ``tbs_octets`` are sliced from the received frame."""

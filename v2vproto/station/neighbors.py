@@ -15,6 +15,7 @@ from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any
 
+from .._frozen import fast_init
 from ..reasons import Reason
 from .verdict import AUTHORITY_LEVELS
 
@@ -38,6 +39,7 @@ def usable(value: int, sentinel: int) -> int | None:
     return None if value == sentinel else value
 
 
+@fast_init  # the dataclass's own __init__, faster (built per frame)
 @dataclass(frozen=True, slots=True)
 class NeighborEntry:
     """What the station believes about one neighbor (times in Time64 µs)."""

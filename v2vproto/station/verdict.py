@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Union
 
+from .._frozen import fast_init
 from ..reasons import Outcome, Reason
 
 __all__ = [
@@ -35,6 +36,7 @@ TxKey = tuple[int, int]
 AUTHORITY_LEVELS: tuple[str, ...] = ("none", "advisory", "limited", "full")
 
 
+@fast_init  # the dataclass's own __init__, faster (built per frame)
 @dataclass(frozen=True, slots=True)
 class NeighborUpdated:
     """A beacon became the neighbor's latest usable state [BEL-001]."""
@@ -44,6 +46,7 @@ class NeighborUpdated:
     degrade_causes: tuple[Reason, ...] = ()
 
 
+@fast_init  # the dataclass's own __init__, faster (built per frame)
 @dataclass(frozen=True, slots=True)
 class NeighborExpired:
     """A neighbor fell silent (or was evicted) and left the table [BEL-002], [BEL-003]."""
@@ -52,6 +55,7 @@ class NeighborExpired:
     last_heard: int  # Time64 µs
 
 
+@fast_init  # the dataclass's own __init__, faster (built per frame)
 @dataclass(frozen=True, slots=True)
 class InteractionProposed:
     key: TxKey
@@ -59,6 +63,7 @@ class InteractionProposed:
     participants: tuple[int, ...]
 
 
+@fast_init  # the dataclass's own __init__, faster (built per frame)
 @dataclass(frozen=True, slots=True)
 class ResponderCommitted:
     """One responder committed; others are still outstanding [LIF-004]."""
@@ -67,6 +72,7 @@ class ResponderCommitted:
     by: int
 
 
+@fast_init  # the dataclass's own __init__, faster (built per frame)
 @dataclass(frozen=True, slots=True)
 class InteractionCommitted:
     """Every responder committed: the commitment holds until ``not_after`` [LIF-004]."""
@@ -76,6 +82,7 @@ class InteractionCommitted:
     not_after: int  # Time64 µs: the first instant the commitment no longer holds
 
 
+@fast_init  # the dataclass's own __init__, faster (built per frame)
 @dataclass(frozen=True, slots=True)
 class InteractionAborted:
     key: TxKey
@@ -83,6 +90,7 @@ class InteractionAborted:
     reason: str  # AbortReason
 
 
+@fast_init  # the dataclass's own __init__, faster (built per frame)
 @dataclass(frozen=True, slots=True)
 class InteractionCleared:
     key: TxKey
@@ -90,6 +98,7 @@ class InteractionCleared:
     outcome: str  # ClearOutcome
 
 
+@fast_init  # the dataclass's own __init__, faster (built per frame)
 @dataclass(frozen=True, slots=True)
 class InteractionExpired:
     """A proposal timed out or a commitment's window ended [LIF-005], [LIF-006]."""
@@ -110,6 +119,7 @@ Event = Union[
 ]
 
 
+@fast_init  # the dataclass's own __init__, faster (built per frame)
 @dataclass(frozen=True, slots=True)
 class Verdict:
     """The station's classification of one frame.
