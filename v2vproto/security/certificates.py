@@ -87,10 +87,12 @@ class LazyPublicKey:
         return self._key
 
     def verify(self, signature: bytes, data: bytes, algorithm: Any) -> None:
-        try:
-            key = self.load()
-        except ValueError:
-            raise InvalidSignature from None
+        key = self._key  # loaded once: one verify per received frame goes through here
+        if key is None:
+            try:
+                key = self.load()
+            except ValueError:
+                raise InvalidSignature from None
         key.verify(signature, data, algorithm)
 
     def __reduce__(self) -> tuple[Any, ...]:

@@ -19,7 +19,7 @@ import warnings
 from cryptography.exceptions import InvalidSignature, UnsupportedAlgorithm
 from cryptography.hazmat.primitives import hashes, serialization
 from cryptography.hazmat.primitives.asymmetric import ec
-from cryptography.hazmat.primitives.asymmetric.utils import decode_dss_signature, encode_dss_signature
+from cryptography.hazmat.primitives.asymmetric.utils import Prehashed, decode_dss_signature, encode_dss_signature
 
 __all__ = [
     "CURVE_ORDER",
@@ -59,6 +59,11 @@ if not DETERMINISTIC_SIGNING:  # pragma: no cover - depends on the OpenSSL build
 
 _ALG_DET = ec.ECDSA(hashes.SHA256(), deterministic_signing=True) if DETERMINISTIC_SIGNING else None
 _ALG = ec.ECDSA(hashes.SHA256())
+#: the same check over a SHA-256 digest computed by the caller (verify_1609)
+_ALG_PREHASHED = ec.ECDSA(Prehashed(hashes.SHA256()))
+_sha256 = hashlib.sha256
+_from_bytes = int.from_bytes
+_der = encode_dss_signature
 
 
 def hashed_id8(octets: bytes) -> bytes:
@@ -102,13 +107,19 @@ def verify_1609(
 
     ``signer_hash``, when given, is SHA-256(``signer_octets``) computed before
     (a cached certificate's :attr:`~.certificates.Certificate.sha256`), so a
-    receiver does not hash the same signer certificate for every frame."""
-    ri = int.from_bytes(r, "big") if isinstance(r, (bytes, bytearray)) else int(r)
-    si = int.from_bytes(s, "big") if isinstance(s, (bytes, bytearray)) else int(s)
+    receiver does not hash the same signer certificate for every frame.
+
+    Once per received frame, so written for speed: the 64-octet signing input
+    is hashed here and handed to OpenSSL as the prehashed SHA-256 digest
+    (the same ECDSA-P256-SHA256 check, without a digest context per call)."""
+    ri = _from_bytes(r, "big") if r.__class__ is bytes else (int.from_bytes(r, "big") if isinstance(r, (bytes, bytearray)) else int(r))
+    si = _from_bytes(s, "big") if s.__class__ is bytes else (int.from_bytes(s, "big") if isinstance(s, (bytes, bytearray)) else int(s))
     if not (0 < ri < CURVE_ORDER and 0 < si < CURVE_ORDER):
         return False
+    if signer_hash is None:
+        signer_hash = _sha256(signer_octets).digest()
     try:
-        public_key.verify(encode_dss_signature(ri, si), signing_input(data, signer_octets, signer_hash), _ALG)
+        public_key.verify(_der(ri, si), _sha256(_sha256(data).digest() + signer_hash).digest(), _ALG_PREHASHED)
     except InvalidSignature:
         return False
     return True
