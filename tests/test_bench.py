@@ -33,6 +33,14 @@ def test_the_json_has_the_documented_shape(doc):
     json.dumps(doc)
 
 
+def test_the_targets_are_issue_17s_and_the_run_says_what_ran_compiled(doc):
+    rows = {r["name"]: r for r in doc["rows"]}
+    assert doc["targets"]["valid"] == 0.8 and doc["targets"]["early_reject"] == 8.0
+    assert all(rows[n]["target"] == 0.8 for n in VALID_PATHS)
+    assert all(rows[n]["target"] == 8.0 for n in EARLY_REJECT_PATHS)
+    assert isinstance(doc["environment"]["compiledModules"], list)
+
+
 def test_valid_paths_are_accepted_with_one_verify_each(doc):
     rows = {r["name"]: r for r in doc["rows"]}
     for name in VALID_PATHS:

@@ -40,6 +40,7 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
+from ._pure import compiled_modules
 from .perf.machine import load_average, machine_info
 
 __all__ = ["BenchResult", "Row", "SCHEMA", "TARGETS", "run_bench"]
@@ -47,8 +48,10 @@ __all__ = ["BenchResult", "Row", "SCHEMA", "TARGETS", "run_bench"]
 #: JSON schema identifier of :meth:`BenchResult.to_dict`.
 SCHEMA = "v2vproto-bench/1"
 
-#: The issue-9 targets, as ratios to the verify limit measured in the same run.
-TARGETS = {"valid": 0.6, "valid_aim": 0.8, "early_reject": 5.0}
+#: The targets (issue 17), as ratios to the verify limit measured in the same run:
+#: valid frames at least 0.8 x, every early reject at least 8 x; ``valid_floor``
+#: is the earlier floor (issues 9 and 14) that the valid paths must never fall below.
+TARGETS = {"valid": 0.8, "early_reject": 8.0, "valid_floor": 0.6}
 
 VALID_PATHS = ("rx.beacon.digest", "rx.beacon.certificate", "rx.coordination")
 EARLY_REJECT_PATHS = ("rx.reject.replayed", "rx.reject.stale", "rx.reject.future", "rx.reject.unknown-signer", "rx.reject.malformed")
@@ -542,6 +545,8 @@ def run_bench(
         result.scaling = _scaling(pts, pool=512)
     result.seconds = time.perf_counter() - t_start
     env["loadAverageEnd"] = load_average()
+    # the v2vproto modules that ran compiled (V2V_COMPILE=1 builds; empty: pure Python)
+    env["compiledModules"] = compiled_modules()
     return result
 
 

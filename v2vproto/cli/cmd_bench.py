@@ -20,10 +20,13 @@ coordination messages; its early-reject paths (replayed, stale, future-dated,
 unknown-signer, malformed), which must cost no verify [RCV-006]; the envelope
 parse, the payload peek and the UPER codec (generated fast path and asn1tools).
 
-Targets (issue 9): valid frames >= 0.6 x the limit, every early reject >= 5 x.
+Targets (issue 17): valid frames >= 0.8 x the limit, every early reject >= 8 x
+(and the valid paths never below the earlier floor of 0.6 x).
 The JSON's "environment" records what the ratios were measured on: the CPU
 model, cores, Python, cryptography and OpenSSL versions, the OpenSSL verify
-rate and the load average at the start and the end.
+rate, the load average at the start and the end, and the v2vproto modules
+that ran compiled (an installation built with V2V_COMPILE=1; V2V_PURE=1 runs
+the pure-Python sources).
 --scaling adds 10/100/1000 neighbours and 10^4..10^6-frame streams, each in a
 fresh process (time per frame, peak RSS); it takes minutes.
 """
@@ -105,7 +108,9 @@ def render(doc: dict) -> None:
     out.print(
         f"[dim]{doc['seconds']:.1f} s on {env.get('cpuModel')} ({env.get('cpuCount')} cores), Python {env.get('python')}, "
         f"cryptography {env.get('cryptography')}, {env.get('openssl')}; load average {env.get('loadAverage')} at the start, "
-        f"{env.get('loadAverageEnd')} at the end[/]"
+        f"{env.get('loadAverageEnd')} at the end; "
+        + (f"{len(env['compiledModules'])} modules compiled (V2V_COMPILE=1)" if env.get("compiledModules") else "pure Python")
+        + "[/]"
     )
 
 
