@@ -50,7 +50,11 @@ def profile(kind: str = "beacon", signer: str = "digest", frames: int = 1000, pa
     from cryptography.hazmat.primitives import hashes
     from cryptography.hazmat.primitives.asymmetric import ec
 
-    from v2vproto._pure import compiled_modules
+    try:
+        from v2vproto._pure import compiled_modules
+    except ImportError:  # a version from before the compiled path
+        def compiled_modules() -> list[str]:
+            return []
     from v2vproto.bench import _Fixture
     from v2vproto.perf.machine import load_average, machine_info
     from v2vproto.reasons import Outcome
