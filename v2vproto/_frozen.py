@@ -35,7 +35,7 @@ def fast_init(cls: type[T]) -> type[T]:
     fields = dataclasses.fields(cls)
     if any(not f.init or f.default_factory is not dataclasses.MISSING for f in fields):
         return cls
-    if len(fields) != len([n for n, f in cls.__dataclass_fields__.items() if f._field_type is dataclasses._FIELD]):  # type: ignore[attr-defined]
+    if len(fields) != len(cls.__dataclass_fields__):  # type: ignore[attr-defined]
         return cls  # InitVar / ClassVar pseudo-fields
     namespace: dict[str, Any] = {}
     params = []
