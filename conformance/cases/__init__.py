@@ -21,6 +21,7 @@ from .env import IUT_ID, PEER2, _pem, environment
 from .congestion import CONGESTION_CHECKS, congestion_family
 from .families import FAMILIES
 from . import canonical  # noqa: F401,E402  (registers the "canonical" family)
+from . import mut_security  # noqa: F401,E402  (registers the "mut-security" family)
 from .txchecks import TX_CHECKS, check_trigger
 
 FAMILIES["congestion"] = congestion_family  # spec/congestion.md
