@@ -44,7 +44,7 @@ F = "mut-security"
 _FIRST_FREE = {
     "SEC-001": "g", "SEC-002": "h", "SEC-003": "c", "SEC-004": "c", "SEC-005": "a", "SEC-006": "b",
     "SEC-012": "e", "SEC-021": "a", "PKI-001": "b", "PKI-003": "a", "PKI-004": "g", "PKI-005": "b",
-    "TIM-004": "h", "PKI-012": "d", "PKI-010": "a", "SEC-032": "b",
+    "TIM-004": "h", "PKI-022": "o", "PKI-012": "d", "PKI-010": "a", "SEC-032": "b",
 }
 
 ACCEPT = "ACCEPT OK"
@@ -132,13 +132,15 @@ def signed(cred: Credential, tbs: bytes, *, signer: bytes | None = None, signer_
     return b"\x03\x81\x00" + tbs + (b"\x80" + cred.hashed_id8 if signer is None else signer) + sig
 
 
-def reissue(tbs: bytes, issuer: Credential, *, head: bytes | None = None, tail: bytes | None = None) -> bytes:
+def reissue(tbs: bytes, issuer: Credential, *, head: bytes | None = None, tail: bytes | None = None, issuer_octets: bytes | None = None) -> bytes:
     """A certificate with ``toBeSigned`` octets ``tbs`` (as given), signed by
-    ``issuer``: head ``80 03 00 80 <issuer HashedId8>`` unless given; ``tail``
-    replaces the signature octets ``80 80 r s``."""
-    r, s = sign_1609(issuer.private_key, tbs, issuer.certificate.coer)
+    ``issuer`` (whose certificate is ``issuer_octets``, its own by default):
+    head ``80 03 00 80 <issuer HashedId8>`` unless given; ``tail`` replaces
+    the signature octets ``80 80 r s``."""
+    issuer_octets = issuer.certificate.coer if issuer_octets is None else issuer_octets
+    r, s = sign_1609(issuer.private_key, tbs, issuer_octets)
     if head is None:
-        head = b"\x80\x03\x00\x80" + hashed_id8(issuer.certificate.coer)
+        head = b"\x80\x03\x00\x80" + hashed_id8(issuer_octets)
     return head + tbs + (b"\x80\x80" + r + s if tail is None else tail)
 
 
@@ -172,12 +174,35 @@ def open_pki() -> tuple[Credential, Credential]:
     return root_cred, Credential(aa, aa_key)
 
 
-def open_environment(env: Environment) -> dict[str, Any]:
-    """``configure`` fields of a case with the open PKI's root as one more anchor."""
+def open_environment(env: Environment, root: Credential | None = None) -> dict[str, Any]:
+    """``configure`` fields of a case with the open PKI's root (or ``root``)
+    as one more anchor."""
     from ..iut import config_parameters
 
     anchors = env.configure(config_parameters())["trustAnchors"]
-    return {"trustAnchors": [*anchors, b64encode(open_pki()[0].certificate.coer)]}
+    return {"trustAnchors": [*anchors, b64encode((open_pki()[0] if root is None else root).certificate.coer)]}
+
+
+#: the bitmap root's range for the protocol's PSID: version octet 1 fixed, the
+#: function bits free (sspValue 01 00, sspBitmask ff 00)
+_ROOT_RANGE = (b"\x01\x00", b"\xff\x00")
+
+
+@cache
+def bitmap_root(psid: int) -> Credential:
+    """A root that may issue ``psid`` only, within :data:`_ROOT_RANGE`: the
+    issuer against which a subordinate CA's bitmap range is compared [PKI-022]."""
+    key = private_key_from_seed(SEED + "-bitmap", "root")
+    root = issue_certificate(
+        subject_key=key.public_key(),
+        issuer=None,
+        self_key=key,
+        start=_t32("2026-01-01T00:00:00Z"),
+        duration=("years", 10),
+        name="v2vproto bitmap test root CA",
+        cert_issue_permissions=[group_permissions({psid: _ROOT_RANGE}, min_chain_length=2)],
+    )
+    return Credential(root, key)
 
 
 # -- the family ------------------------------------------------------------------------
@@ -511,7 +536,7 @@ def mut_security_family(env: Environment) -> Iterator[Case]:
     def ranged(rng: bytes) -> bytes:
         return plain[:rng_at] + b"\x80\x01\x20" + rng + plain[rng_at + 3 :]
 
-    yield one("PKI-001", (), "certRequestPermissions with an opaque SspRange of two entries", main_ticket(ranged(b"\x80\x01\x02\x01\x01\x02\x02\x03")), ACCEPT)
+    yield one("PKI-001", (), "certRequestPermissions with an opaque SspRange of two entries, the first empty", main_ticket(ranged(b"\x80\x01\x02\x00\x02\x02\x03")), ACCEPT)
     yield one("PKI-001", (), "certRequestPermissions with SspRange all", main_ticket(ranged(b"\x81")), ACCEPT)
     yield one("SEC-001", ("PKI-001",), "certRequestPermissions with an SspRange of tag 83 (none)", main_ticket(ranged(b"\x83")), BAD_CERT)
     def bitmap_range(nv: int, nm: int) -> bytes:
@@ -526,6 +551,50 @@ def mut_security_family(env: Environment) -> Iterator[Case]:
     # neither appPermissions nor certIssuePermissions: certRequestPermissions alone
     only_req = enc_tbs(ticket_tbs(appPermissions=None) | {"certRequestPermissions": [{"subjectPermissions": ("all", None)}]})
     yield one("PKI-001", (), "a carried ticket with certRequestPermissions but neither appPermissions nor certIssuePermissions", main_ticket(only_req), BAD_CERT)
+
+    # -- a subordinate CA's issuing permissions within its root's [PKI-022]:
+    # the bitmap root fixes the version octet to 1 (value 01 00, mask ff 00);
+    # each authorization CA below it is re-issued with one range, and issues
+    # 1002's ticket (SSP 01 ff) again; the frame carries both
+    broot = bitmap_root(env.main.psid)
+    benv = open_environment(env, broot)
+    aa_key = aa.private_key
+    for what, subject, expect in (
+        ("the root's own range (01 00 / ff 00)", ("explicit", [{"psid": env.main.psid, "sspRange": ("bitmapSspRange", {"sspValue": b"\x01\x00", "sspBitmask": b"\xff\x00"})}]), ACCEPT),
+        ("a range that also fixes the first function bit (81 00 / ff 80)", ("explicit", [{"psid": env.main.psid, "sspRange": ("bitmapSspRange", {"sspValue": b"\x01\x80", "sspBitmask": b"\xff\x80"})}]), ACCEPT),
+        ("a range that frees the version octet (01 00 / 7f 00)", ("explicit", [{"psid": env.main.psid, "sspRange": ("bitmapSspRange", {"sspValue": b"\x01\x00", "sspBitmask": b"\x7f\x00"})}]), "REJECT INCONSISTENT_CHAIN_PERMISSIONS"),
+        ("a range that fixes the version octet to 2 (02 00 / ff 00)", ("explicit", [{"psid": env.main.psid, "sspRange": ("bitmapSspRange", {"sspValue": b"\x02\x00", "sspBitmask": b"\xff\x00"})}]), "REJECT INCONSISTENT_CHAIN_PERMISSIONS"),
+        ("a range of three octets (01 00 00 / ff 00 00)", ("explicit", [{"psid": env.main.psid, "sspRange": ("bitmapSspRange", {"sspValue": b"\x01\x00\x00", "sspBitmask": b"\xff\x00\x00"})}]), "REJECT INCONSISTENT_CHAIN_PERMISSIONS"),
+        ("an opaque range (01 ff)", ("explicit", [{"psid": env.main.psid, "sspRange": ("opaque", [b"\x01\xff"])}]), "REJECT INCONSISTENT_CHAIN_PERMISSIONS"),
+        ("any SSP for the PSID (no sspRange)", ("explicit", [{"psid": env.main.psid}]), "REJECT INCONSISTENT_CHAIN_PERMISSIONS"),
+        ("every PSID (SubjectPermissions all)", ("all", None), "REJECT INCONSISTENT_CHAIN_PERMISSIONS"),
+        ("another PSID besides (0x20)", ("explicit", [{"psid": 0x20}, {"psid": env.main.psid, "sspRange": ("bitmapSspRange", {"sspValue": b"\x01\x00", "sspBitmask": b"\xff\x00"})}]), "REJECT INCONSISTENT_CHAIN_PERMISSIONS"),
+    ):
+        sub_value = copy.deepcopy(aa.certificate.value["toBeSigned"])
+        sub_value["certIssuePermissions"] = [{"subjectPermissions": subject}]
+        sub = reissue(enc_tbs(sub_value), broot)
+        child = reissue(tt, aa, issuer_octets=sub)
+        yield one("PKI-022", ("PKI-020",), f"a carried authorization CA under a root whose range is 01 00 / ff 00, with {what}, and its ticket (SSP 01 ff)", carried([child, sub]), expect, environment=benv)
+    # a ticket's SSP against its CA's bitmap range (01 00 / ff 00) [PKI-022], [PKI-012]
+    for what, ssp_octets, expect in (
+        ("01 f9 00 (three octets)", b"\x01\xf9\x00", "REJECT INCONSISTENT_CHAIN_PERMISSIONS"),
+        ("01 (one octet)", b"\x01", "REJECT INCONSISTENT_CHAIN_PERMISSIONS"),
+        ("00 ff (version 0)", b"\x00\xff", "REJECT INCONSISTENT_CHAIN_PERMISSIONS"),
+        ("01 00 (no function)", b"\x01\x00", ACCEPT),
+    ):
+        body = tt[:ssp_at] + b"\x81" + oer_length(len(ssp_octets) + 1) + bytes([len(ssp_octets)]) + ssp_octets + tt[ssp_at + 5 :]
+        yield one("PKI-010", ("PKI-022", "PKI-012"), f"a carried ticket whose bitmapSsp is {what}, under its CA's range 01 00 / ff 00", main_ticket(body), expect)
+    no_ssp = tt[: ap + 2] + b"\x00" + tt[ap + 3 : ssp_at] + tt[ssp_at + 5 :]
+    yield one("PKI-010", ("PKI-022",), "a carried ticket that grants the PSID with no SSP, under its CA's bitmap range", main_ticket(no_ssp), "REJECT INCONSISTENT_CHAIN_PERMISSIONS")
+
+    # -- a negative chainLengthRange is read as negative: an authorization CA
+    # re-issued by the root with chainLengthRange -2 allows at most
+    # 1 - 2 = -1 certificates below it, so its ticket is outside [PKI-022]
+    aa_value = copy.deepcopy(aa.certificate.value["toBeSigned"])
+    aa_value["certIssuePermissions"][0]["chainLengthRange"] = -2
+    aa_neg = reissue(enc_tbs(aa_value), env.main.root)
+    child = reissue(tt, aa, issuer_octets=aa_neg)
+    yield one("PKI-022", ("PKI-004",), "a carried authorization CA whose chainLengthRange is -2 (01 fe), with its ticket", carried([child, aa_neg]), "REJECT INCONSISTENT_CHAIN_PERMISSIONS")
 
     # -- the ticket's encryptionKey and verifyKeyIndicator [PKI-001]
     def enc_key(octets: bytes) -> bytes:
