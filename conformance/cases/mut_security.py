@@ -312,6 +312,8 @@ def mut_security_family(env: Environment) -> Iterator[Case]:
     yield one("SEC-004", (), "a signature of tag 81 (ecdsaBrainpoolP256r1Signature)", signed(me, good_tbs, signature=b"\x81\x80" + r + s), UNSUPPORTED)
     yield one("SEC-012", (), "an rSig of tag 81 (fill) before r and s", signed(me, good_tbs, signature=b"\x80\x81" + r + s), BAD_INPUT)
     yield one("SEC-012", (), "an rSig of tag 83 (compressed-y-1) carrying r", signed(me, good_tbs, signature=b"\x80\x83" + r + s), BAD_INPUT)
+    yield one("SEC-002", (), "a frame ending right after its tbsData, without a signer", b"\x03\x81\x00" + good_tbs, BAD_INPUT)
+    yield one("SEC-001", ("SEC-002",), "a V2vPdu length as 83 01 00 80 (65,664 octets, more than the frame holds) before a 128-octet V2vPdu", signed(me, tbs_data(p128, std, length=b"\x83\x01\x00\x80")), BAD_INPUT)
     yield one("SEC-002", (), "a frame ending after the signer, without a signature", signed(me, good_tbs, signature=b""), BAD_INPUT)
     yield one("SEC-002", (), "a frame ending after the signature's first octet (80)", signed(me, good_tbs, signature=b"\x80"), BAD_INPUT)
 
