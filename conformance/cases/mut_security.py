@@ -188,6 +188,28 @@ def open_environment(env: Environment, root: Credential | None = None) -> dict[s
 _ROOT_RANGE = (b"\x01\x00", b"\xff\x00")
 
 
+#: the opaque root's range for the protocol's PSID: two opaque SSPs
+_OPAQUE_RANGE = (b"\x01\xff", b"\x01\xf9")
+
+
+@cache
+def opaque_root(psid: int) -> Credential:
+    """A root that may issue ``psid`` only with the opaque SSPs of
+    :data:`_OPAQUE_RANGE` [PKI-010], [PKI-022]."""
+    key = private_key_from_seed(SEED + "-opaque", "root")
+    group = {"subjectPermissions": ("explicit", [{"psid": psid, "sspRange": ("opaque", list(_OPAQUE_RANGE))}]), "minChainLength": 2}
+    root = issue_certificate(
+        subject_key=key.public_key(),
+        issuer=None,
+        self_key=key,
+        start=_t32("2026-01-01T00:00:00Z"),
+        duration=("years", 10),
+        name="v2vproto opaque test root CA",
+        cert_issue_permissions=[group],
+    )
+    return Credential(root, key)
+
+
 @cache
 def bitmap_root(psid: int) -> Credential:
     """A root that may issue ``psid`` only, within :data:`_ROOT_RANGE`: the
@@ -306,6 +328,24 @@ def mut_security_family(env: Environment) -> Iterator[Case]:
         ("SEC-007", "SEC-030"),
         "two certificate-signed beacons carrying the same ticket: both ACCEPT (the second's ticket is recognised, not read again)",
         [rx(cert_frame, t, "certificate-signed beacon seq 1", expect=ACCEPT), rx(again, later, "certificate-signed beacon seq 2, the same ticket", expect=ACCEPT), query("neighbors", later, expect="neighbors: 1002 seq 2 limited")],
+    )
+    # a ticket read once is recognised by its exact octets: a later frame whose
+    # ticket is followed by one octet too many, or whose signature is one
+    # octet short, is refused as that frame, not taken for the memorised one
+    t2, t3 = t + 100 * MS, t + 200 * MS
+    b2 = tbs_data(codec.encode_pdu(env.beacon_value(OPERATOR, t2, 2)), header(psid, t2))
+    b3 = tbs_data(codec.encode_pdu(env.beacon_value(OPERATOR, t3, 3)), header(psid, t3))
+    extra = signed(me, b2, signer=b"\x81\x01\x01" + ticket.coer + b"\x80", signer_input=ticket.coer)
+    short = signed(me, b3, signer=b"\x81\x01\x01" + ticket.coer, signer_input=ticket.coer)[:-1]
+    yield case(
+        "SEC-021",
+        ("SEC-002", "SEC-007"),
+        "after a certificate-signed beacon, the same ticket followed by one octet too many, then by a signature one octet short: REJECT INVALID_INPUT each",
+        [
+            rx(cert_frame, t, "certificate-signed beacon seq 1", expect=ACCEPT),
+            rx(extra, t2, "beacon seq 2: the same ticket, one octet 80 after it, then the signature (67 octets)", expect=BAD_INPUT),
+            rx(short, t3, "beacon seq 3: the same ticket, then a signature of 65 octets", expect=BAD_INPUT),
+        ],
     )
     # -- the signature [SEC-004], [SEC-012]
     r, s = sign_1609(me.private_key, good_tbs, ticket.coer)
@@ -570,6 +610,7 @@ def mut_security_family(env: Environment) -> Iterator[Case]:
         ("an opaque range (01 ff)", ("explicit", [{"psid": env.main.psid, "sspRange": ("opaque", [b"\x01\xff"])}]), "REJECT INCONSISTENT_CHAIN_PERMISSIONS"),
         ("any SSP for the PSID (no sspRange)", ("explicit", [{"psid": env.main.psid}]), "REJECT INCONSISTENT_CHAIN_PERMISSIONS"),
         ("every PSID (SubjectPermissions all)", ("all", None), "REJECT INCONSISTENT_CHAIN_PERMISSIONS"),
+        ("sspRange all for the PSID", ("explicit", [{"psid": env.main.psid, "sspRange": ("all", None)}]), "REJECT INCONSISTENT_CHAIN_PERMISSIONS"),
         ("another PSID besides (0x20)", ("explicit", [{"psid": 0x20}, {"psid": env.main.psid, "sspRange": ("bitmapSspRange", {"sspValue": b"\x01\x00", "sspBitmask": b"\xff\x00"})}]), "REJECT INCONSISTENT_CHAIN_PERMISSIONS"),
     ):
         sub_value = copy.deepcopy(aa.certificate.value["toBeSigned"])
@@ -586,8 +627,34 @@ def mut_security_family(env: Environment) -> Iterator[Case]:
     ):
         body = tt[:ssp_at] + b"\x81" + oer_length(len(ssp_octets) + 1) + bytes([len(ssp_octets)]) + ssp_octets + tt[ssp_at + 5 :]
         yield one("PKI-010", ("PKI-022", "PKI-012"), f"a carried ticket whose bitmapSsp is {what}, under its CA's range 01 00 / ff 00", main_ticket(body), expect)
+    body = tt[:ssp_at] + b"\x81\x03\x02\x03\xff" + tt[ssp_at + 5 :]
+    yield one("PKI-010", ("PKI-022", "PKI-012"), "a carried ticket whose bitmapSsp is 03 ff (version 3), under its CA's range 01 00 / ff 00", main_ticket(body), "REJECT INCONSISTENT_CHAIN_PERMISSIONS")
     no_ssp = tt[: ap + 2] + b"\x00" + tt[ap + 3 : ssp_at] + tt[ssp_at + 5 :]
     yield one("PKI-010", ("PKI-022",), "a carried ticket that grants the PSID with no SSP, under its CA's bitmap range", main_ticket(no_ssp), "REJECT INCONSISTENT_CHAIN_PERMISSIONS")
+
+    # -- opaque ranges [PKI-010], [PKI-022]: a root that may issue the PSID with
+    # the opaque SSPs 01 ff and 01 f9 only; an authorization CA below it with
+    # one range, and 1002's ticket with one SSP; the frame carries both
+    oroot2 = opaque_root(env.main.psid)
+    openv = open_environment(env, oroot2)
+
+    def opaque_sub(subject_range: tuple[str, Any]) -> bytes:
+        value = copy.deepcopy(aa.certificate.value["toBeSigned"])
+        value["certIssuePermissions"] = [{"subjectPermissions": ("explicit", [{"psid": env.main.psid, "sspRange": subject_range}])}]
+        return reissue(enc_tbs(value), oroot2)
+
+    same = ("opaque", [b"\x01\xff", b"\x01\xf9"])
+    for what, rng, ticket_tbs_octets, ticket_what, expect in (
+        ("the root's two opaque SSPs", same, opaque, "opaque SSP 01 ff", ACCEPT),
+        ("one of them (01 ff)", ("opaque", [b"\x01\xff"]), opaque, "opaque SSP 01 ff", ACCEPT),
+        ("01 ff and 02 00 (one the root does not list)", ("opaque", [b"\x01\xff", b"\x02\x00"]), opaque, "opaque SSP 01 ff", "REJECT INCONSISTENT_CHAIN_PERMISSIONS"),
+        ("a bitmap range (01 00 / ff 00)", ("bitmapSspRange", {"sspValue": b"\x01\x00", "sspBitmask": b"\xff\x00"}), tt, "bitmapSsp 01 ff", "REJECT INCONSISTENT_CHAIN_PERMISSIONS"),
+        ("the root's two opaque SSPs", same, tt, "bitmapSsp 01 ff (the octets of a listed opaque SSP)", "REJECT INCONSISTENT_CHAIN_PERMISSIONS"),
+        ("the root's two opaque SSPs", same, tt[:ssp_at] + b"\x80\x02\x01\x00" + tt[ssp_at + 5 :], "opaque SSP 01 00 (not listed)", "REJECT INCONSISTENT_CHAIN_PERMISSIONS"),
+    ):
+        sub = opaque_sub(rng)
+        child = reissue(ticket_tbs_octets, aa, issuer_octets=sub)
+        yield one("PKI-010", ("PKI-022", "PKI-020"), f"under a root listing opaque SSPs 01 ff and 01 f9, a carried authorization CA with {what}, and its ticket with {ticket_what}", carried([child, sub]), expect, environment=openv)
 
     # -- a negative chainLengthRange is read as negative: an authorization CA
     # re-issued by the root with chainLengthRange -2 allows at most
