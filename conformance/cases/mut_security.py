@@ -318,6 +318,7 @@ def mut_security_family(env: Environment) -> Iterator[Case]:
     chain5 = [ticket.coer, aa.certificate.coer, root, ticket.coer, aa.certificate.coer]
     yield one("SEC-021", ("PKI-025",), "a certificate signer listing five certificates (more than four)", signed(me, good_tbs, signer=b"\x81\x01\x05" + b"".join(chain5), signer_input=ticket.coer), "REJECT CHAIN_WAS_TOO_LONG")
     yield one("SEC-021", ("PKI-025",), "a certificate signer whose 3-octet quantity is 65,536", signed(me, good_tbs, signer=b"\x81\x03\x01\x00\x00" + b"".join(chain5), signer_input=ticket.coer), "REJECT CHAIN_WAS_TOO_LONG")
+    yield one("SEC-021", ("PKI-020",), "a certificate signer listing four certificates (the ticket, its CA, the root twice): no more than four", signed(me, good_tbs, signer=b"\x81\x01\x04" + b"".join(chain5[:3] + [root]), signer_input=ticket.coer), ACCEPT)
     yield one("SEC-021", ("PKI-020",), "a certificate signer listing the ticket, its CA and the root (three)", signed(me, good_tbs, signer=b"\x81\x01\x03" + b"".join(chain5[:3]), signer_input=ticket.coer), ACCEPT)
     yield one("SEC-021", ("PKI-020",), "a certificate signer listing the ticket and its CA (two)", signed(me, good_tbs, signer=b"\x81\x01\x02" + b"".join(chain5[:2]), signer_input=ticket.coer), ACCEPT)
     cert_frame = signed(me, good_tbs, signer=b"\x81\x01\x01" + ticket.coer, signer_input=ticket.coer)
