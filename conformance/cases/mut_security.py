@@ -188,8 +188,8 @@ def open_environment(env: Environment, root: Credential | None = None) -> dict[s
 _ROOT_RANGE = (b"\x01\x00", b"\xff\x00")
 
 
-#: the opaque root's range for the protocol's PSID: two opaque SSPs
-_OPAQUE_RANGE = (b"\x01\xff", b"\x01\xf9")
+#: the opaque root's range for the protocol's PSID: the empty SSP and two others
+_OPAQUE_RANGE = (b"", b"\x01\xff", b"\x01\xf9")
 
 
 @cache
@@ -605,6 +605,7 @@ def mut_security_family(env: Environment) -> Iterator[Case]:
     for what, subject, expect in (
         ("the root's own range (01 00 / ff 00)", ("explicit", [{"psid": env.main.psid, "sspRange": ("bitmapSspRange", {"sspValue": b"\x01\x00", "sspBitmask": b"\xff\x00"})}]), ACCEPT),
         ("a range that also fixes the first function bit (81 00 / ff 80)", ("explicit", [{"psid": env.main.psid, "sspRange": ("bitmapSspRange", {"sspValue": b"\x01\x80", "sspBitmask": b"\xff\x80"})}]), ACCEPT),
+        ("a range that frees the version octet's lowest bit (01 00 / fe 00)", ("explicit", [{"psid": env.main.psid, "sspRange": ("bitmapSspRange", {"sspValue": b"\x01\x00", "sspBitmask": b"\xfe\x00"})}]), "REJECT INCONSISTENT_CHAIN_PERMISSIONS"),
         ("a range that frees the version octet (01 00 / 7f 00)", ("explicit", [{"psid": env.main.psid, "sspRange": ("bitmapSspRange", {"sspValue": b"\x01\x00", "sspBitmask": b"\x7f\x00"})}]), "REJECT INCONSISTENT_CHAIN_PERMISSIONS"),
         ("a range that fixes the version octet to 2 (02 00 / ff 00)", ("explicit", [{"psid": env.main.psid, "sspRange": ("bitmapSspRange", {"sspValue": b"\x02\x00", "sspBitmask": b"\xff\x00"})}]), "REJECT INCONSISTENT_CHAIN_PERMISSIONS"),
         ("a range of three octets (01 00 00 / ff 00 00)", ("explicit", [{"psid": env.main.psid, "sspRange": ("bitmapSspRange", {"sspValue": b"\x01\x00\x00", "sspBitmask": b"\xff\x00\x00"})}]), "REJECT INCONSISTENT_CHAIN_PERMISSIONS"),
@@ -634,7 +635,7 @@ def mut_security_family(env: Environment) -> Iterator[Case]:
     yield one("PKI-010", ("PKI-022",), "a carried ticket that grants the PSID with no SSP, under its CA's bitmap range", main_ticket(no_ssp), "REJECT INCONSISTENT_CHAIN_PERMISSIONS")
 
     # -- opaque ranges [PKI-010], [PKI-022]: a root that may issue the PSID with
-    # the opaque SSPs 01 ff and 01 f9 only; an authorization CA below it with
+    # the opaque SSPs (empty), 01 ff and 01 f9 only; an authorization CA below it with
     # one range, and 1002's ticket with one SSP; the frame carries both
     oroot2 = opaque_root(env.main.psid)
     openv = open_environment(env, oroot2)
@@ -644,18 +645,19 @@ def mut_security_family(env: Environment) -> Iterator[Case]:
         value["certIssuePermissions"] = [{"subjectPermissions": ("explicit", [{"psid": env.main.psid, "sspRange": subject_range}])}]
         return reissue(enc_tbs(value), oroot2)
 
-    same = ("opaque", [b"\x01\xff", b"\x01\xf9"])
+    same = ("opaque", list(_OPAQUE_RANGE))
     for what, rng, ticket_tbs_octets, ticket_what, expect in (
-        ("the root's two opaque SSPs", same, opaque, "opaque SSP 01 ff", ACCEPT),
+        ("the root's three opaque SSPs", same, opaque, "opaque SSP 01 ff", ACCEPT),
+        ("the empty opaque SSP only", ("opaque", [b""]), no_ssp, "no SSP", ACCEPT),
         ("one of them (01 ff)", ("opaque", [b"\x01\xff"]), opaque, "opaque SSP 01 ff", ACCEPT),
         ("01 ff and 02 00 (one the root does not list)", ("opaque", [b"\x01\xff", b"\x02\x00"]), opaque, "opaque SSP 01 ff", "REJECT INCONSISTENT_CHAIN_PERMISSIONS"),
         ("a bitmap range (01 00 / ff 00)", ("bitmapSspRange", {"sspValue": b"\x01\x00", "sspBitmask": b"\xff\x00"}), tt, "bitmapSsp 01 ff", "REJECT INCONSISTENT_CHAIN_PERMISSIONS"),
-        ("the root's two opaque SSPs", same, tt, "bitmapSsp 01 ff (the octets of a listed opaque SSP)", "REJECT INCONSISTENT_CHAIN_PERMISSIONS"),
-        ("the root's two opaque SSPs", same, tt[:ssp_at] + b"\x80\x02\x01\x00" + tt[ssp_at + 5 :], "opaque SSP 01 00 (not listed)", "REJECT INCONSISTENT_CHAIN_PERMISSIONS"),
+        ("the root's three opaque SSPs", same, tt, "bitmapSsp 01 ff (the octets of a listed opaque SSP)", "REJECT INCONSISTENT_CHAIN_PERMISSIONS"),
+        ("the root's three opaque SSPs", same, tt[:ssp_at] + b"\x80\x02\x01\x00" + tt[ssp_at + 5 :], "opaque SSP 01 00 (not listed)", "REJECT INCONSISTENT_CHAIN_PERMISSIONS"),
     ):
         sub = opaque_sub(rng)
         child = reissue(ticket_tbs_octets, aa, issuer_octets=sub)
-        yield one("PKI-010", ("PKI-022", "PKI-020"), f"under a root listing opaque SSPs 01 ff and 01 f9, a carried authorization CA with {what}, and its ticket with {ticket_what}", carried([child, sub]), expect, environment=openv)
+        yield one("PKI-010", ("PKI-022", "PKI-020"), f"under a root listing opaque SSPs (empty), 01 ff and 01 f9, a carried authorization CA with {what}, and its ticket with {ticket_what}", carried([child, sub]), expect, environment=openv)
 
     # -- a negative chainLengthRange is read as negative: an authorization CA
     # re-issued by the root with chainLengthRange -2 allows at most
