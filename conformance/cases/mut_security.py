@@ -422,8 +422,12 @@ def mut_security_family(env: Environment) -> Iterator[Case]:
     yield one("PKI-001", (), "a carried ticket whose signature is ecdsaBrainpoolP256r1Signature (81)", carried([c[:-66] + b"\x81" + c[-65:]]), BAD_CERT)
     yield one("PKI-004", (), "a carried ticket whose rSig is compressed-y-0 (82)", carried([c[:-65] + b"\x82" + c[-64:]]), BAD_CERT)
     # -- toBeSigned's preamble [PKI-001]
-    yield one("PKI-001", (), "a carried ticket whose toBeSigned has its extension bit set", main_ticket(bytes([tt[0] | 0x80]) + tt[1:]), BAD_CERT)
-    yield one("PKI-001", (), "a carried ticket whose toBeSigned says a region is present", main_ticket(bytes([tt[0] | 0x40]) + tt[1:]), BAD_CERT)
+    yield bound(
+        "PKI-001",
+        (),
+        "a carried ticket whose toBeSigned has its extension bit set, then one that says a region is present (the profile has neither): REJECT INVALID_CERTIFICATE each",
+        [("with toBeSigned's extension bit set", bytes([tt[0] | 0x80]) + tt[1:], BAD_CERT), ("with toBeSigned's region bit set", bytes([tt[0] | 0x40]) + tt[1:], BAD_CERT)],
+    )
     # optional components the profile allows: assuranceLevel, certRequestPermissions, canRequestRollover, encryptionKey
     yield one("PKI-001", (), "a carried ticket with assuranceLevel", main_ticket(enc_tbs(ticket_tbs(assuranceLevel=b"\x20"))), ACCEPT)
     yield one("PKI-001", (), "a carried ticket with canRequestRollover", main_ticket(enc_tbs(ticket_tbs(canRequestRollover=None) | {"canRequestRollover": None})), ACCEPT)
@@ -659,6 +663,28 @@ def mut_security_family(env: Environment) -> Iterator[Case]:
         child = reissue(ticket_tbs_octets, aa, issuer_octets=sub)
         yield one("PKI-010", ("PKI-022", "PKI-020"), f"under a root listing opaque SSPs (empty), 01 ff and 01 f9, a carried authorization CA with {what}, and its ticket with {ticket_what}", carried([child, sub]), expect, environment=openv)
 
+    # -- padding bit 01 of each preamble the cursor reads [PKI-004]
+    yield bound(
+        "SEC-001",
+        ("PKI-004",),
+        "padding bit 01 set in the preamble of a PsidSsp (81: ssp present too), a LinkageData, a PsidGroupPermissions and a PsidSspRange: REJECT INVALID_CERTIFICATE each",
+        [
+            ("whose PsidSsp preamble is 81", tt[: ap + 2] + b"\x81" + tt[ap + 3 :], BAD_CERT),
+            ("whose LinkageData preamble is 01", lv[: head_at + 1] + b"\x01" + lv[head_at + 2 :], BAD_CERT),
+            ("whose certRequestPermissions' PsidGroupPermissions preamble is 01", plain[: gp + 2] + b"\x01" + plain[gp + 3 :], BAD_CERT),
+            ("whose certRequestPermissions' PsidSspRange preamble is 01", plain[: gp + 6] + b"\x01" + plain[gp + 7 :], BAD_CERT),
+        ],
+    )
+    # -- what toBeSigned must and may hold [PKI-001]
+    ek = {"supportedSymmAlg": "aes128Ccm", "publicKey": ("eciesNistP256", ("compressed-y-0", x))}
+    yield one("PKI-001", (), "a carried ticket with an encryptionKey but neither appPermissions nor certIssuePermissions", main_ticket(enc_tbs(ticket_tbs(appPermissions=None) | {"encryptionKey": ek})), BAD_CERT)
+    aa_enc = copy.deepcopy(aa.certificate.value["toBeSigned"]) | {"encryptionKey": ek}
+    aa_with_key = reissue(enc_tbs(aa_enc), env.main.root)
+    yield one("SEC-021", ("PKI-001", "PKI-022"), "a carried authorization CA with an encryptionKey (re-issued by the root), and its ticket", carried([reissue(tt, aa, issuer_octets=aa_with_key), aa_with_key]), ACCEPT)
+    yield one("PKI-003", ("TRU-006",), "a carried ticket whose id is an empty name (Hostname of 0 octets)", main_ticket(enc_tbs(ticket_tbs(id=("name", "")))), MISMATCH)
+    yield open_one("PKI-005", ("PKI-001",), "a carried ticket that grants PSID 0 (01 00, the fewest octets) besides the protocol's", enc_tbs(ticket_tbs(appPermissions=[{"psid": 0}, {"psid": env.main.psid}])), ACCEPT)
+    yield one("PKI-001", (), "a carried ticket whose crlSeries is 1", main_ticket(enc_tbs(ticket_tbs(crlSeries=1))), ACCEPT)
+
     # -- a negative chainLengthRange is read as negative: an authorization CA
     # re-issued by the root with chainLengthRange -2 allows at most
     # 1 - 2 = -1 certificates below it, so its ticket is outside [PKI-022]
@@ -674,8 +700,12 @@ def mut_security_family(env: Environment) -> Iterator[Case]:
         vk = len(body) - 35
         return bytes([body[0] | 0x01]) + body[1:vk] + octets + body[vk:]
 
-    yield one("PKI-001", (), "a carried ticket whose encryptionKey SymmAlgorithm is 1 (an extension value)", main_ticket(enc_key(b"\x01\x80\x82" + x)), BAD_CERT)
-    yield one("PKI-001", (), "a carried ticket whose BasePublicEncryptionKey alternative is 82 (an extension)", main_ticket(enc_key(b"\x00\x82\x82" + x)), BAD_CERT)
+    yield bound(
+        "PKI-001",
+        (),
+        "a carried ticket whose encryptionKey SymmAlgorithm is 1 (an extension value), then one whose BasePublicEncryptionKey alternative is 82 (an extension): REJECT INVALID_CERTIFICATE each",
+        [("with SymmAlgorithm 1", enc_key(b"\x01\x80\x82" + x), BAD_CERT), ("with BasePublicEncryptionKey alternative 82", enc_key(b"\x00\x82\x82" + x), BAD_CERT)],
+    )
     vk = len(tt) - 35
     assert tt[vk : vk + 3] == b"\x80\x80\x82"
     yield one("PKI-001", (), "a carried ticket whose verifyKeyIndicator is a reconstructionValue (81)", main_ticket(tt[:vk] + b"\x81" + tt[vk + 1 :]), BAD_CERT)
