@@ -612,7 +612,7 @@ def mut_security_family(env: Environment) -> Iterator[Case]:
         ("a range that frees the version octet's lowest bit (01 00 / fe 00)", ("explicit", [{"psid": env.main.psid, "sspRange": ("bitmapSspRange", {"sspValue": b"\x01\x00", "sspBitmask": b"\xfe\x00"})}]), "REJECT INCONSISTENT_CHAIN_PERMISSIONS"),
         ("a range that frees the version octet (01 00 / 7f 00)", ("explicit", [{"psid": env.main.psid, "sspRange": ("bitmapSspRange", {"sspValue": b"\x01\x00", "sspBitmask": b"\x7f\x00"})}]), "REJECT INCONSISTENT_CHAIN_PERMISSIONS"),
         ("a range that fixes the version octet to 2 (02 00 / ff 00)", ("explicit", [{"psid": env.main.psid, "sspRange": ("bitmapSspRange", {"sspValue": b"\x02\x00", "sspBitmask": b"\xff\x00"})}]), "REJECT INCONSISTENT_CHAIN_PERMISSIONS"),
-        ("a range of three octets (01 00 00 / ff 00 00)", ("explicit", [{"psid": env.main.psid, "sspRange": ("bitmapSspRange", {"sspValue": b"\x01\x00\x00", "sspBitmask": b"\xff\x00\x00"})}]), "REJECT INCONSISTENT_CHAIN_PERMISSIONS"),
+
         ("an opaque range (01 ff)", ("explicit", [{"psid": env.main.psid, "sspRange": ("opaque", [b"\x01\xff"])}]), "REJECT INCONSISTENT_CHAIN_PERMISSIONS"),
         ("any SSP for the PSID (no sspRange)", ("explicit", [{"psid": env.main.psid}]), "REJECT INCONSISTENT_CHAIN_PERMISSIONS"),
         ("every PSID (SubjectPermissions all)", ("all", None), "REJECT INCONSISTENT_CHAIN_PERMISSIONS"),
@@ -624,6 +624,12 @@ def mut_security_family(env: Environment) -> Iterator[Case]:
         sub = reissue(enc_tbs(sub_value), broot)
         child = reissue(tt, aa, issuer_octets=sub)
         yield one("PKI-022", ("PKI-020",), f"a carried authorization CA under a root whose range is 01 00 / ff 00, with {what}, and its ticket (SSP 01 ff)", carried([child, sub]), expect, environment=benv)
+    # a range of another length than the root's, with a ticket whose SSP has that length
+    sub_value = copy.deepcopy(aa.certificate.value["toBeSigned"])
+    sub_value["certIssuePermissions"] = [{"subjectPermissions": ("explicit", [{"psid": env.main.psid, "sspRange": ("bitmapSspRange", {"sspValue": b"\x01\x00\x00", "sspBitmask": b"\xff\x00\x00"})}])}]
+    sub = reissue(enc_tbs(sub_value), broot)
+    long_ssp = tt[:ssp_at] + b"\x81\x04\x03\x01\xff\x00" + tt[ssp_at + 5 :]
+    yield one("PKI-022", ("PKI-020", "PKI-012"), "a carried authorization CA under a root whose range is 01 00 / ff 00, with a range of three octets (01 00 00 / ff 00 00), and its ticket (SSP 01 ff 00)", carried([reissue(long_ssp, aa, issuer_octets=sub), sub]), "REJECT INCONSISTENT_CHAIN_PERMISSIONS", environment=benv)
     # a ticket's SSP against its CA's bitmap range (01 00 / ff 00) [PKI-022], [PKI-012]
     for what, ssp_octets, expect in (
         ("01 f9 00 (three octets)", b"\x01\xf9\x00", "REJECT INCONSISTENT_CHAIN_PERMISSIONS"),
