@@ -326,7 +326,7 @@ def mut_security_family(env: Environment) -> Iterator[Case]:
     again = signed(me, tbs_data(codec.encode_pdu(env.beacon_value(OPERATOR, later, 2)), header(psid, later)), signer=b"\x81\x01\x01" + ticket.coer, signer_input=ticket.coer)
     yield case(
         "SEC-021",
-        ("SEC-007", "SEC-030"),
+        ("SEC-008", "SEC-030"),
         "two certificate-signed beacons carrying the same ticket: both ACCEPT (the second's ticket is recognised, not read again)",
         [rx(cert_frame, t, "certificate-signed beacon seq 1", expect=ACCEPT), rx(again, later, "certificate-signed beacon seq 2, the same ticket", expect=ACCEPT), query("neighbors", later, expect="neighbors: 1002 seq 2 limited")],
     )
@@ -340,7 +340,7 @@ def mut_security_family(env: Environment) -> Iterator[Case]:
     short = signed(me, b3, signer=b"\x81\x01\x01" + ticket.coer, signer_input=ticket.coer)[:-1]
     yield case(
         "SEC-021",
-        ("SEC-002", "SEC-007"),
+        ("SEC-002", "SEC-008"),
         "after a certificate-signed beacon, the same ticket followed by one octet too many, then by a signature one octet short: REJECT INVALID_INPUT each",
         [
             rx(cert_frame, t, "certificate-signed beacon seq 1", expect=ACCEPT),
