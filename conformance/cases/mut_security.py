@@ -330,6 +330,22 @@ def mut_security_family(env: Environment) -> Iterator[Case]:
         "two certificate-signed beacons carrying the same ticket: both ACCEPT (the second's ticket is recognised, not read again)",
         [rx(cert_frame, t, "certificate-signed beacon seq 1", expect=ACCEPT), rx(again, later, "certificate-signed beacon seq 2, the same ticket", expect=ACCEPT), query("neighbors", later, expect="neighbors: 1002 seq 2 limited")],
     )
+    # a ticket learnt from a frame that carries it with its CA verifies later
+    # digest-signed frames: it is remembered under its own HashedId8 [SEC-031]
+    from .env import PEER2
+
+    p2 = env.credentials[PEER2]
+    p2_tbs = tbs_data(codec.encode_pdu(env.beacon_value(PEER2, t, 1)), header(psid, t))
+    p2_later = tbs_data(codec.encode_pdu(env.beacon_value(PEER2, t + 100 * MS, 2)), header(psid, t + 100 * MS))
+    yield case(
+        "SEC-021",
+        ("SEC-031", "PKI-020"),
+        "1004's ticket, carried with its CA (two certificates), is learnt under its own HashedId8: a later digest-signed beacon of 1004 is ACCEPTed",
+        [
+            rx(signed(p2, p2_tbs, signer=b"\x81\x01\x02" + p2.certificate.coer + aa.certificate.coer), t, "beacon of 1004 carrying its ticket and its CA", expect=ACCEPT),
+            rx(signed(p2, p2_later), t + 100 * MS, "digest-signed beacon of 1004", expect=ACCEPT),
+        ],
+    )
     # a ticket read once is recognised by its exact octets: a later frame whose
     # ticket is followed by one octet too many, or whose signature is one
     # octet short, is refused as that frame, not taken for the memorised one
