@@ -347,6 +347,12 @@ LENIENT_FAILURES = (
     "SEC-012-a",
     "SEC-012-b",
     *(f"PKI-004-{x}" for x in "abcdef"),
+    # the mut-security family's non-canonical forms the tolerant decoder passes
+    "PKI-001-c", "PKI-001-e", "PKI-001-f", "PKI-001-o", "PKI-001-w", "PKI-001-y",
+    *(f"PKI-004-{x}" for x in "gjnopqrsuv"),
+    "PKI-005-e", "PKI-005-g", "PKI-005-i", "PKI-005-p",
+    "SEC-001-g", "SEC-001-k", "SEC-001-n", "SEC-001-o", "SEC-001-z",
+    "SEC-006-c", "SEC-006-m", "SEC-012-f", "SEC-021-d",
 )
 
 
@@ -444,7 +450,8 @@ def _faults() -> dict[str, Fault]:
             "verifies the signature over a re-encoding of the parsed header, not the received tbsData",
             ("SEC-011", "TRU-005"),
             _station_iut(ReferenceStation, "signature-over-reencoding", replace_check(RECEIVE_CHECKS, "signature", _signature_over_reencoding)),
-            ("SEC-011-a",),
+            # and the mut-security family's headers with components the profile reads and ignores
+            ("SEC-011-a", "SEC-006-b", *(f"SEC-006-{x}" for x in "efghijkl")),
         ),
         Fault(
             "no-signature-check",
@@ -472,7 +479,7 @@ def _faults() -> dict[str, Fault]:
             ("TRU-004", "SEC-032"),
             _station_iut(ReferenceStation, "psid-ignored", replace_check(RECEIVE_CHECKS, "psid-permission", _psid_ignored)),
             # SEC-030-c: the forged frame is still rejected, by the signature (NON-STRICT)
-            ("TRU-004-a", "SEC-032-a"),
+            ("TRU-004-a", "SEC-032-a", "SEC-032-b"),
         ),
         Fault(
             "lenient-coer",
@@ -493,7 +500,7 @@ def _faults() -> dict[str, Fault]:
             "checks the chain but not that the ticket is valid at the generation time",
             ("TRU-003", "PKI-024"),
             _station_iut(ReferenceStation, "certificate-validity-ignored", replace_check(RECEIVE_CHECKS, "validity", _certificate_validity_ignored)),
-            ("TRU-003-a", "TRU-003-b", "RPL-001-f"),
+            ("TRU-003-a", "TRU-003-b", "RPL-001-f", *(f"TIM-004-{x}" for x in "ikmoqsu")),
         ),
         Fault(
             "accepts-stale-relays",
