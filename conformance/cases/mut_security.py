@@ -21,7 +21,7 @@ authorization CA travels in the frame, second after the ticket [SEC-021].
 from __future__ import annotations
 
 import copy
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from functools import cache
 from typing import Any
 
@@ -32,7 +32,7 @@ from v2vproto.security.crypto import hashed_id8, private_key_from_seed, sign_160
 
 from ..model import Case, Step
 from ..protocol import b64encode
-from .env import MS, OPERATOR, SEED, T0, Environment, _t32
+from .env import MS, OPERATOR, PEER2, SEED, T0, Environment, _t32, environment
 from .families import FAMILIES, query, rx
 
 __all__ = ["mut_security_family"]
@@ -332,8 +332,6 @@ def mut_security_family(env: Environment) -> Iterator[Case]:
     )
     # a ticket learnt from a frame that carries it with its CA verifies later
     # digest-signed frames: it is remembered under its own HashedId8 [SEC-031]
-    from .env import PEER2
-
     p2 = env.credentials[PEER2]
     p2_tbs = tbs_data(codec.encode_pdu(env.beacon_value(PEER2, t, 1)), header(psid, t))
     p2_later = tbs_data(codec.encode_pdu(env.beacon_value(PEER2, t + 100 * MS, 2)), header(psid, t + 100 * MS))
@@ -413,7 +411,7 @@ def mut_security_family(env: Environment) -> Iterator[Case]:
     def main_ticket(tbs: bytes, **kw: Any) -> bytes:
         return carried([reissue(tbs, aa, **kw)])
 
-    oroot, oaa = open_pki()
+    _, oaa = open_pki()
     oenv = open_environment(env)
 
     def open_ticket(tbs: bytes) -> bytes:
@@ -761,8 +759,6 @@ def _sized_beacon_value(size: int) -> tuple[int, int, int]:
 
 
 def _env() -> Environment:
-    from .env import environment
-
     return environment()
 
 
