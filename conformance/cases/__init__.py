@@ -27,6 +27,7 @@ from .txchecks import TX_CHECKS, check_trigger
 FAMILIES["congestion"] = congestion_family  # spec/congestion.md
 TX_CHECKS.update(CONGESTION_CHECKS)
 from .hazard import hazard_family  # noqa: E402
+from .rule_coverage import hazard_table_family  # noqa: E402
 from .scenario_families import family_cases  # noqa: E402
 from .pinning import coverage_family, pinning_family  # noqa: E402
 from .wsmp import wsmp_family  # noqa: E402
@@ -42,6 +43,7 @@ __all__ = ["FAMILIES", "catalog", "configure_for", "configure_for_receiver", "co
 
 tx_checker = check_trigger
 FAMILIES.setdefault("hazard", hazard_family)  # relayed hazards, spec/hazards.md
+FAMILIES["hazard-table"] = hazard_table_family  # the hazard table bound [HAZ-014]
 FAMILIES.setdefault("scenario-families", family_cases)  # spec/traces.md, scenario families
 
 
