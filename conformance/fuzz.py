@@ -51,8 +51,23 @@ signer's SSP does not grant (or an SSP of another version or length
 [PKI-012]), a header component
 outside the signed octets, COMMITs from outsiders, steps of expired
 commitments and sequence numbers across the wrap-around.  Transmit-side
-deviations are outside what the fuzzer sends (``v2v conformance run`` checks
-those).
+deviations are outside what the classic mode sends (``v2v conformance run``
+checks those).
+
+Differential mode adds kinds whose findings are not accepted frames
+(:data:`DIFFERENTIAL_KINDS`): degraded beacons; triggers of the transmit
+side; relayed hazards, their revisions (fresh, duplicate, older, after the
+clear, at and past the relay maximum age) and their origins (not permitted,
+forged, misstated) [HAZ-003]..[HAZ-012]; frames with a header component the
+signature does or does not cover, which a verifier over a re-encoding
+judges wrongly [SEC-011]; correctly signed non-canonical forms [SEC-001],
+[PKI-004]; neighbours at the slowest adapted beacon interval [CNG-040];
+beacons around the load-adapted interval [CNG-020]; and the send queue under
+load, checked as ``v2v conformance run`` checks it (class order, budgets,
+drop-not-late, as many frames as the reference's scheduler sends,
+[CNG-030]..[CNG-033]).  Its scenarios come in rounds of every kind once
+plus as many weighted draws, so a kind of small weight still runs once in
+each round of ``2 * len(kinds)`` scenarios.
 """
 
 from __future__ import annotations
@@ -89,7 +104,7 @@ from .cases.env import (
 from .iut import ReferenceIut, config_parameters
 from .protocol import b64encode
 
-__all__ = ["FINDING_KINDS", "KINDS", "Finding", "FuzzReport", "Scenario", "fuzz_iut", "scenarios"]
+__all__ = ["DIFFERENTIAL_KINDS", "FINDING_KINDS", "KINDS", "Finding", "FuzzReport", "Scenario", "fuzz_iut", "scenarios"]
 
 FINDING_KINDS = ("accepted-invalid", "missed-expiry", "crash", "hang", "protocol", "security", "safety", "strictness", "reason")
 #: The grades of differential mode, most costly first.
@@ -429,6 +444,199 @@ def _k_transmit(env: Environment, rng: random.Random, t: int) -> tuple[list[Step
     return steps, ("tx.beacon", "tx.coordination", "rx.coordination")
 
 
+_RELAY_REVISIONS = ("fresh", "direct-duplicate", "relayed-duplicate", "older", "after-clear", "stale")
+_RELAY_ORIGINS = ("fresh", "unpermitted", "unpermitted", "forged", "misstated")
+
+
+def _k_relay_revision(env: Environment, rng: random.Random, t: int) -> tuple[list[Step], tuple[str, ...]]:
+    return _k_relay(env, rng, t, _RELAY_REVISIONS)
+
+
+def _k_relay_origin(env: Environment, rng: random.Random, t: int) -> tuple[list[Step], tuple[str, ...]]:
+    return _k_relay(env, rng, t, _RELAY_ORIGINS)
+
+
+def _k_relay(env: Environment, rng: random.Random, t: int, variants: tuple[str, ...] = _RELAY_REVISIONS + _RELAY_ORIGINS) -> tuple[list[Step], tuple[str, ...]]:
+    """Relayed hazards [HAZ-003]..[HAZ-012]: a relay of an operator's hazard
+    that is fresh, a duplicate (heard directly or relayed before), an older
+    revision than one held, a revision after the clear, an origin at and past
+    the relay maximum age, an origin its originator may not declare, a forged
+    origin, or a relay that misstates its origin."""
+    from .cases.rule_coverage import hazard_origin, hazard_relay
+
+    zone = rng.randrange(1, 60_000)
+    which = rng.choice(variants)
+    relayer, relayer_signer = rng.choice(((PEER, "digest"), (PEER2, "certificate")))
+    later = t + rng.choice((100, 800, 3000)) * MS
+    appear = hazard_origin(env, t, 1, zone)
+
+    def relay(of: bytes, when: int, seq: int = 1, by: int = relayer, signer: str = relayer_signer, **kw: Any) -> bytes:
+        return hazard_relay(env, of, by, when, seq, zone, txid=rng.randrange(1 << 32), signer=signer, **kw)
+
+    if which == "fresh":
+        steps = [Step("rx", later, relay(appear, later), "a relay of a hazard the IUT never heard")]
+    elif which == "direct-duplicate":
+        steps = [Step("rx", t, appear, "1002 declares a hazard"), Step("rx", later, relay(appear, later), "a relay of the same revision")]
+    elif which == "relayed-duplicate":
+        other, other_signer = (PEER2, "certificate") if relayer == PEER else (PEER, "digest")
+        steps = [Step("rx", later, relay(appear, later), "a relay of a hazard"), Step("rx", later + 50 * MS, relay(appear, later + 50 * MS, by=other, signer=other_signer), "another station relays the same revision")]
+    elif which in ("older", "after-clear"):
+        newer_t = t + 2000 * MS
+        if which == "older":
+            newer = hazard_origin(env, newer_t, 2, zone, radius=250, txid=zone + 1)
+            first = Step("rx", newer_t + 100 * MS, relay(newer, newer_t + 100 * MS, radius=250), "a relay of the hazard's change (revision 2)")
+        else:
+            newer = hazard_origin(env, newer_t, 2, zone, function="hazardClear", txid=zone + 1)
+            first = Step("rx", newer_t, newer, "1002 clears the hazard")
+        late = newer_t + 500 * MS
+        steps = [first, Step("rx", late, relay(appear, late, seq=2), "a late relay of the appearance (revision 1)")]
+    elif which == "stale":
+        age = rng.choice((29_999, 30_000, 30_001, 31_000, 45_000))
+        gen = t - age * MS
+        origin = hazard_origin(env, gen, 1, zone, validity_ms=age + 10_000)
+        steps = [Step("rx", t, relay(origin, t), f"a relay of an origin {age} ms old")]
+    elif which == "unpermitted":  # 1004's basic ticket does not grant CONTINGENCY [HAZ-006]
+        origin = hazard_origin(env, t, 1, zone, sender=PEER2, signer="certificate")
+        steps = [Step("rx", later, relay(origin, later, by=PEER, signer="digest", originator=PEER2), "a relay of a 'hazard' declared by 1004, whose ticket lacks CONTINGENCY")]
+    elif which == "forged":
+        i = rng.randrange(len(appear) - 64, len(appear))
+        forged = appear[:i] + bytes([appear[i] ^ (1 << rng.randrange(8))]) + appear[i + 1 :]
+        steps = [Step("rx", later, relay(forged, later), f"a relay whose origin's signature octet {i} is altered")]
+    else:
+        steps = [Step("rx", later, relay(appear, later, radius=rng.choice((151, 900))), "a relay whose zone differs from its origin's")]
+    return steps, RX_C
+
+
+_REENCODE_HEADERS = (
+    ("p2pcdLearningRequest", b"\x0a\x0b\x0c"),
+    ("p2pcdLearningRequest", b"\x00\x00\x00"),
+    ("missingCrlIdentifier", {"cracaId": b"\x01\x02\x03", "crlSeries": 7}),
+)
+
+
+def _k_reencoded(env: Environment, rng: random.Random, t: int) -> tuple[list[Step], tuple[str, ...]]:
+    """Signatures over the octets received, never a re-encoding [SEC-011],
+    [TRU-005]: a frame whose headerInfo carries a component the parse keeps
+    but a re-encoding of its fields loses, signed over the octets as sent
+    (authentic) or over the header without it (not authentic), or sent
+    without a component it was signed with."""
+    name, value = rng.choice(_REENCODE_HEADERS)
+    sender = rng.choice((OPERATOR, PEER))
+    seq = rng.randrange(65536)
+    coord = rng.random() < 0.3
+    msg = env.coordination_value("propose", sender, t, seq, txid=rng.randrange(1 << 32), participants=(sender, IUT_ID)) if coord else env.beacon_value(sender, t, seq)
+    plain = {"psid": env.main.psid, "generationTime": t}
+    extra = {**plain, name: value}
+    how = rng.choice(("signed-as-sent", "outside-signature", "signed-then-dropped"))
+    if how == "signed-as-sent":
+        frame, note = env.sign_header(msg, sender, extra), f"headerInfo with {name}, signed as sent"
+    elif how == "outside-signature":
+        frame, note = env.sign_header(msg, sender, extra, signed_header=plain), f"headerInfo with {name} the signature does not cover"
+    else:
+        frame, note = env.sign_header(msg, sender, plain, signed_header=extra), f"signed with {name} in headerInfo, sent without it"
+    return [Step("rx", t + rng.randrange(0, 50) * MS, frame, note)], RX_C if coord else RX_B
+
+
+_FORMS: list[tuple[str, bytes]] = []
+
+
+def _k_noncanonical(env: Environment, rng: random.Random, t: int) -> tuple[list[Step], tuple[str, ...]]:
+    """Authentic frames in a non-canonical or out-of-profile encoding,
+    correctly signed (the canonical family's forms, [SEC-001], [PKI-004]),
+    then a canonical beacon: one encoding only is accepted."""
+    from .cases.canonical import forms
+
+    if not _FORMS:  # built once (certificates are re-issued for them)
+        _FORMS.extend((f"{cid}: {text}", frame) for cid, _, text, frame in forms(env, T0))
+    note, frame = rng.choice(_FORMS)
+    at = T0 + rng.randrange(0, 80) * MS
+    return [Step("rx", at, frame, note), Step("rx", at + 10 * MS, env.beacon(OPERATOR, at, rng.randrange(65536)), "a canonical beacon afterwards")], RX_B
+
+
+def _k_slow_neighbour(env: Environment, rng: random.Random, t: int) -> tuple[list[Step], tuple[str, ...]]:
+    """A neighbour that beacons at an adapted interval (up to 600 ms,
+    [CNG-040]) or falls silent: the table after silences around the beacon
+    interval and the neighbour expiry [BEL-002]."""
+    sender = rng.choice(_SENDERS)
+    signer = _signer(rng, sender)
+    seq = rng.randrange(65535)
+    gap = rng.choice((450, 500, 501, 550, 600))
+    steps = [Step("rx", t, env.beacon(sender, t, seq, signer=signer), f"beacon of {sender}")]
+    if rng.random() < 0.5:
+        t2 = t + gap * MS
+        steps.append(Step("rx", t2, env.beacon(sender, t2, (seq + 1) % 65536, signer=signer), f"the next beacon {gap} ms later"))
+        t = t2
+    silence = rng.choice((499, 500, 501, 590, 600, 1100, 2999, 3000, 3001))
+    steps.append(Step("tick", t + silence * MS, note=f"{silence} ms of silence"))
+    return steps, ("rx.beacon", "timers")
+
+
+def _k_beacon_load(env: Environment, rng: random.Random, t: int) -> tuple[list[Step], tuple[str, ...]]:
+    """The beacon interval under load [CNG-020], [CNG-021], [CNG-002],
+    [CNG-010]: a channel busy ratio, then beacons at and around the
+    load-adapted interval (the oracle refuses one sent too early), some in
+    the emergency operating state, the report sometimes left to age past 1 s."""
+    from .cases.families import _own_state
+
+    cbr = rng.choice((0.2, 0.3, 0.45, 0.55, 0.7, 0.9, 1.0))
+    emergency = rng.random() < 0.15
+    steps: list[Step] = []
+    at = t
+    for i in range(rng.randint(2, 5)):
+        if i:
+            at += rng.choice((100, 150, 200, 300, 349, 350, 400, 500, 599, 600, 1000)) * MS
+        state = _own_state(env, at)
+        if emergency:
+            state["operatingState"] = "emergency"
+        fields: dict[str, Any] = {"action": "beacon", "state": state, **({"cbr": cbr} if i == 0 else {})}
+        steps.append(Step("trigger", at, note=f"beacon {(at - t) // MS} ms after the first, CBR {cbr} reported at the first" + (" (emergency)" if emergency else ""), fields=fields))
+    return steps, ("tx.beacon", "tx.congestion")
+
+
+def _k_congestion(env: Environment, rng: random.Random, t: int) -> tuple[list[Step], tuple[str, ...]]:
+    """The send queue under load [CNG-030]..[CNG-033]: a channel busy ratio,
+    frames of every class queued in a random order (steps of one transaction
+    among them) and the transmission opportunity, at once, or after some of
+    them lapsed."""
+    from v2vproto import codec, messages
+
+    from .cases.families import _own_state
+
+    cbr = rng.choice((0.2, 0.3, 0.45, 0.55, 0.7, 0.9, 1.0))
+    steps: list[Step] = []
+    yield_params = codec.to_json("FunctionParameters", ("yieldPass", {"yielder": PEER, "passer": IUT_ID, "crossingPoint": {"latitude": 473_977_000, "longitude": 85_456_000, "altitude": 52_000}}))
+    _, cont = messages.example_coordination("propose", "contingency")
+    cont_params = codec.to_json("FunctionParameters", cont["parameters"])
+    steps.append(Step("rx", t, env.coordination("propose", OPERATOR, t, 1, participants=(OPERATOR, IUT_ID)), "PROPOSE 1002 -> 1001 (to commit to)"))
+    own = 0  # the IUT's own transactions, numbered from 0
+    queued = rng.choice(("beacon", "propose", "contingency", "commit", "abort"))
+    kinds = [rng.choice(("beacon", "propose", "propose", "contingency", "commit", "abort")) for _ in range(rng.randint(2, 18))]
+    if queued not in kinds:
+        kinds.append(queued)
+    at = t
+    for i, kind in enumerate(kinds):
+        at += rng.choice((1, 1, 2, 10)) * MS
+        fields = {"queue": True, "expectFrames": 0, **({"cbr": cbr} if i == 0 else {})}
+        if kind == "beacon":
+            fields.update(action="beacon", state=_own_state(env, at))
+        elif kind in ("propose", "contingency"):
+            fields.update(action="propose", function="yieldPass" if kind == "propose" else "contingency", participants=[IUT_ID, PEER], resource={"kind": "crossing", "id": 12},
+                          durationMs=5000, parameters=yield_params if kind == "propose" else cont_params)
+            own += 1
+        elif kind == "commit":
+            fields.update(action="commit", initiator=OPERATOR, transactionId=7)
+        else:
+            if own == 0:
+                continue
+            fields.update(action="abort", initiator=IUT_ID, transactionId=rng.randrange(own), reason="conflictDetected")
+        steps.append(Step("trigger", at, note=f"{kind}, queued", fields=fields))
+    wait = rng.choice((1, 1, 5, 50, 99, 101, 150))
+    steps.append(Step("trigger", at + wait * MS, note=f"the transmission opportunity {wait} ms after the last frame queued", fields={"action": "transmit"}))
+    if rng.random() < 0.3:
+        steps.append(Step("trigger", at + (wait + 1) * MS, note="another opportunity", fields={"action": "transmit"}))
+    return steps, ("tx.beacon", "tx.coordination", "tx.congestion", "rx.coordination")
+
+
 #: name -> (weight, builder)
 KINDS: dict[str, tuple[int, Builder]] = {
     "mutant": (12, _k_mutant),
@@ -448,6 +656,13 @@ KINDS: dict[str, tuple[int, Builder]] = {
 DIFFERENTIAL_KINDS: dict[str, tuple[int, Builder]] = {
     "degrade": (3, _k_degrade),
     "transmit": (2, _k_transmit),
+    "relay-revision": (3, _k_relay_revision),
+    "relay-origin": (2, _k_relay_origin),
+    "reencoded": (2, _k_reencoded),
+    "noncanonical": (2, _k_noncanonical),
+    "slow-neighbour": (2, _k_slow_neighbour),
+    "beacon-load": (2, _k_beacon_load),
+    "congestion": (3, _k_congestion),
 }
 
 
@@ -458,9 +673,20 @@ def scenarios(seed: int, count: int | None = None, differential: bool = False) -
     kinds = {**KINDS, **DIFFERENTIAL_KINDS} if differential else KINDS
     names = list(kinds)
     weights = [kinds[n][0] for n in names]
+    rounds: list[str] = []
     i = 0
     while count is None or i < count:
-        kind = rng.choices(names, weights)[0]
+        if not differential:
+            kind = rng.choices(names, weights)[0]
+        else:
+            # rounds of every kind once plus as many weighted draws, shuffled:
+            # each kind runs at least once in each round of 2 x len(kinds)
+            # scenarios, however small its weight (a fault only one kind
+            # reaches is found within a bounded count)
+            if not rounds:
+                rounds = names + rng.choices(names, weights, k=len(names))
+                rng.shuffle(rounds)
+            kind = rounds.pop()
         # every scenario starts at the suite's time origin, a little later each time
         t = T0 + rng.randrange(0, 1000) * MS
         steps, requires = kinds[kind][1](env, rng, t)
@@ -563,8 +789,13 @@ def grade_step(request: dict[str, Any], expected: dict[str, Any], answer: dict[s
         from .model import Step as CaseStep
 
         fields = {k: v for k, v in request.items() if k not in ("op", "id")}
-        checks = ("count", "encoding", "signature", "identity", "sequence", "certificate", "validity", "accepted")
-        step = CaseStep("trigger", fields, tx_checks=checks)
+        if request.get("action") == "transmit":  # what the scheduler sends [CNG-030]..[CNG-032]
+            checks = ("encoding", "signature", "cng-load", "cng-order", "cng-budget", "cng-late", "cng-work")
+        elif request.get("queue"):  # handed to the scheduler: nothing on air yet
+            checks = ("count", "cng-load")
+        else:  # on air at once; its airtime counts against the budgets [CNG-011]
+            checks = ("count", "encoding", "signature", "identity", "sequence", "certificate", "validity", "accepted", "cng-load")
+        step = CaseStep("trigger", fields, expected=expected, tx_checks=checks)
         problems = check_trigger(step, answer, tx_state if tx_state is not None else {})
         if problems:
             rule, text = problems[0]

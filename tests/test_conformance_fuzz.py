@@ -14,7 +14,7 @@ import pytest
 
 from conformance import faulty
 from conformance.adapter import LocalIut, ProcessIut
-from conformance.fuzz import KINDS, fuzz_iut, replay_reproducer, scenarios
+from conformance.fuzz import DIFFERENTIAL_KINDS, KINDS, fuzz_iut, replay_reproducer, scenarios
 from conformance.iut import ReferenceIut
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -25,12 +25,14 @@ TRANSMIT_ONLY = {"beacon-sequence-stuck", "always-digest"}
 #: canonical family of cases sends (tests/test_conformance_faulty.py).
 NOT_FUZZABLE = {"lenient-coer"}
 #: What the fuzzer must report for each receive-side fault.
-#: Faults in relayed hazards: the fuzzer sends no relays (spec/hazards.md); the
-#: hazard cases of ``v2v conformance run`` catch them (tests/test_hazard_relays.py).
+#: Faults in relayed hazards: the classic mode sends no relays (spec/hazards.md);
+#: the differential mode's relay kinds find them (below), and the hazard cases
+#: of ``v2v conformance run`` catch them (tests/test_hazard_relays.py).
 RELAY_ONLY = {"accepts-stale-relays", "relay-origin-unchecked"}
 #: Faults of the send scheduler and of neighbour expiry under an adapted
-#: interval: no frame is wrongly accepted, so the fuzzer cannot see them; the
-#: congestion cases catch them (spec/congestion.md).
+#: interval: no frame is wrongly accepted, so the classic mode cannot see them;
+#: the differential mode finds them (below), the congestion cases catch them
+#: (spec/congestion.md).
 CONGESTION_ONLY = {"no-prioritisation", "beacons-never-adapted", "late-sends", "neighbor-expiry-10hz"}
 EXPECTED = {name: "accepted-invalid" for name in faulty.FAULTS if name not in TRANSMIT_ONLY | RELAY_ONLY | NOT_FUZZABLE | CONGESTION_ONLY}
 EXPECTED["commitments-never-expire"] = "missed-expiry"  # every late frame is stale anyway [RLV-005]
@@ -163,7 +165,27 @@ DIFFERENTIAL_EXPECTED = {
     # transmit-side faults: the trigger scenarios' frames fail the transmit checks
     "beacon-sequence-stuck": "safety",
     "always-digest": "safety",
+    # correctly signed non-canonical forms (the "noncanonical" kind) are taken
+    "lenient-coer": "security",
+    # a header component outside the signed octets is taken (the "reencoded" kind)
+    "signature-over-reencoding": "security",
+    # relays of duplicates, older revisions, stale or unpermitted origins are taken
+    "accepts-stale-relays": "security",
+    "relay-origin-unchecked": "security",
+    # a beacon sent before the load-adapted interval allows ("beacon-load")
+    "beacons-never-adapted": "security",
+    # the send queue out of class order, or frames sent past their queue delay ("congestion")
+    "no-prioritisation": "safety",
+    "late-sends": "safety",
+    # a neighbour at the adapted interval expired too early ("slow-neighbour")
+    "neighbor-expiry-10hz": "strictness",
 }
+
+
+def test_differential_mode_has_an_expectation_for_every_shipped_fault() -> None:
+    """No shipped faulty IUT escapes the CI profile: each is in the table
+    above, so the test below finds it within ``count=100``."""
+    assert set(DIFFERENTIAL_EXPECTED) == set(faulty.FAULTS)
 
 
 @pytest.fixture(scope="module")
@@ -175,7 +197,7 @@ def differential_reference_report():
 def test_differential_reference_has_no_finding(differential_reference_report) -> None:
     r = differential_reference_report
     assert r.findings == [] and r.as_json()["mode"] == "differential", r.as_json()["findings"][:3]
-    assert {"degrade", "transmit"} <= set(r.by_kind)
+    assert set(DIFFERENTIAL_KINDS) | set(KINDS) == set(r.by_kind)  # every kind ran
 
 
 @pytest.mark.rule("IUT-034")

@@ -67,6 +67,15 @@ def _order(step: Step, frames: list[bytes], state: dict[str, Any]) -> list[Probl
     """Highest class first, oldest first within a class, and never a later step
     of a transaction before an earlier one [CNG-030], [CNG-031]."""
     items = _classes(frames)
+    # a step queued while an earlier one of its transaction waits raises that
+    # one to its own class [CNG-031]: each frame's place in line is the highest
+    # class of its own and its transaction's later steps sent with it
+    raised = []
+    for i, (c, g, k, n) in enumerate(items):
+        if k is not None:
+            c = min([c] + [items[j][0] for j in range(i + 1, len(items)) if items[j][2] == k])
+        raised.append((c, g, k, n))
+    items = raised
     problems: list[Problem] = []
     for i in range(1, len(items)):
         (c0, g0, k0, _), (c1, g1, k1, _) = items[i - 1], items[i]
