@@ -55,8 +55,8 @@ deviations are outside what the classic mode sends (``v2v conformance run``
 checks those).
 
 Differential mode adds kinds whose findings are not accepted frames
-(:data:`DIFFERENTIAL_KINDS`): degraded beacons; triggers of the transmit
-side; relayed hazards, their revisions (fresh, duplicate, older, after the
+(:data:`DIFFERENTIAL_KINDS`): degraded beacons; every kind of signer not to
+believe, in one scenario; triggers of the transmit side; relayed hazards, their revisions (fresh, duplicate, older, after the
 clear, at and past the relay maximum age) and their origins (not permitted,
 forged, misstated) [HAZ-003]..[HAZ-012]; frames with a header component the
 signature does or does not cover, which a verifier over a re-encoding
@@ -365,6 +365,25 @@ def _k_ssp(env: Environment, rng: random.Random, t: int) -> tuple[list[Step], tu
     return [Step("rx", t, frame, f"PROPOSE of {function} by {sender}, whose SSP does not grant it")], RX_C
 
 
+def _k_signers(env: Environment, rng: random.Random, t: int) -> tuple[list[Step], tuple[str, ...]]:
+    """Every kind of signer that must not be believed, in a random order
+    [TRU-002]..[TRU-004]: expired, not yet valid, untrusted, and tickets
+    whose chain validates but that do not grant the PSID."""
+    which = ["expired", "not-yet-valid", "untrusted", "no-PSID", "other-PSIDs"]
+    rng.shuffle(which)
+    steps = []
+    for i, w in enumerate(which):
+        at = t + i * 10 * MS
+        signer = rng.choice(("digest", "certificate"))
+        if w == "untrusted":
+            frame = env.sign(env.beacon_value(OPERATOR, at, rng.randrange(65536)), OPERATOR, at, signer=signer, rogue=True)
+        else:
+            sid = {"expired": EXPIRED_ID, "not-yet-valid": FUTURE_ID, "no-PSID": NO_PSID_ID, "other-PSIDs": OTHER_PSIDS_ID}[w]
+            frame = env.beacon(sid, at, rng.randrange(65536), signer=signer)
+        steps.append(Step("rx", at, frame, f"beacon from an {w} signer ({signer})"))
+    return steps, RX_B
+
+
 def _k_unsigned_header(env: Environment, rng: random.Random, t: int) -> tuple[list[Step], tuple[str, ...]]:
     return [Step("rx", t, _header_outside_signature(env, t, rng.randrange(65536)), "header component outside the signed octets")], RX_B
 
@@ -445,66 +464,72 @@ def _k_transmit(env: Environment, rng: random.Random, t: int) -> tuple[list[Step
 
 
 _RELAY_REVISIONS = ("fresh", "direct-duplicate", "relayed-duplicate", "older", "after-clear", "stale")
-_RELAY_ORIGINS = ("fresh", "unpermitted", "unpermitted", "forged", "misstated")
+_RELAY_ORIGINS = ("fresh", "unpermitted", "forged", "misstated")
 
 
 def _k_relay_revision(env: Environment, rng: random.Random, t: int) -> tuple[list[Step], tuple[str, ...]]:
-    return _k_relay(env, rng, t, _RELAY_REVISIONS)
+    """Relayed hazards and their revisions [HAZ-008]..[HAZ-012]: one of a
+    fresh relay, a duplicate (heard directly or relayed before), an older
+    revision than one held, a revision after the clear, an origin at and past
+    the relay maximum age."""
+    return _relay_probe(env, rng, t, rng.choice(_RELAY_REVISIONS), rng.randrange(1, 60_000), 1), RX_C
 
 
 def _k_relay_origin(env: Environment, rng: random.Random, t: int) -> tuple[list[Step], tuple[str, ...]]:
-    return _k_relay(env, rng, t, _RELAY_ORIGINS)
+    """Relays judged by their origin [HAZ-005]..[HAZ-007]: a fresh relay, an
+    origin its originator may not declare, a forged origin and a relay that
+    misstates its origin, each of its own hazard, in a random order."""
+    steps: list[Step] = []
+    order = list(_RELAY_ORIGINS)
+    rng.shuffle(order)
+    zones = rng.sample(range(1, 60_000), len(order))
+    for i, (which, zone) in enumerate(zip(order, zones)):
+        steps += _relay_probe(env, rng, t + i * 200 * MS, which, zone, i + 1)
+    return steps, RX_C
 
 
-def _k_relay(env: Environment, rng: random.Random, t: int, variants: tuple[str, ...] = _RELAY_REVISIONS + _RELAY_ORIGINS) -> tuple[list[Step], tuple[str, ...]]:
-    """Relayed hazards [HAZ-003]..[HAZ-012]: a relay of an operator's hazard
-    that is fresh, a duplicate (heard directly or relayed before), an older
-    revision than one held, a revision after the clear, an origin at and past
-    the relay maximum age, an origin its originator may not declare, a forged
-    origin, or a relay that misstates its origin."""
+def _relay_probe(env: Environment, rng: random.Random, t: int, which: str, zone: int, seq: int) -> list[Step]:
+    """The steps of one relay probe of hazard ``zone`` (the relayer's
+    sequence numbers from ``seq``)."""
     from .cases.rule_coverage import hazard_origin, hazard_relay
 
-    zone = rng.randrange(1, 60_000)
-    which = rng.choice(variants)
     relayer, relayer_signer = rng.choice(((PEER, "digest"), (PEER2, "certificate")))
-    later = t + rng.choice((100, 800, 3000)) * MS
-    appear = hazard_origin(env, t, 1, zone)
+    later = t + rng.choice((100, 150, 190)) * MS
+    appear = hazard_origin(env, t, seq, zone)
 
-    def relay(of: bytes, when: int, seq: int = 1, by: int = relayer, signer: str = relayer_signer, **kw: Any) -> bytes:
-        return hazard_relay(env, of, by, when, seq, zone, txid=rng.randrange(1 << 32), signer=signer, **kw)
+    def relay(of: bytes, when: int, n: int = seq, by: int = relayer, signer: str = relayer_signer, **kw: Any) -> bytes:
+        return hazard_relay(env, of, by, when, n, zone, txid=rng.randrange(1 << 32), signer=signer, **kw)
 
     if which == "fresh":
-        steps = [Step("rx", later, relay(appear, later), "a relay of a hazard the IUT never heard")]
-    elif which == "direct-duplicate":
-        steps = [Step("rx", t, appear, "1002 declares a hazard"), Step("rx", later, relay(appear, later), "a relay of the same revision")]
-    elif which == "relayed-duplicate":
+        return [Step("rx", later, relay(appear, later), f"a relay of hazard {zone}, never heard")]
+    if which == "direct-duplicate":
+        return [Step("rx", t, appear, f"1002 declares hazard {zone}"), Step("rx", later, relay(appear, later), "a relay of the same revision")]
+    if which == "relayed-duplicate":
         other, other_signer = (PEER2, "certificate") if relayer == PEER else (PEER, "digest")
-        steps = [Step("rx", later, relay(appear, later), "a relay of a hazard"), Step("rx", later + 50 * MS, relay(appear, later + 50 * MS, by=other, signer=other_signer), "another station relays the same revision")]
-    elif which in ("older", "after-clear"):
+        return [Step("rx", later, relay(appear, later), f"a relay of hazard {zone}"), Step("rx", later + 50 * MS, relay(appear, later + 50 * MS, by=other, signer=other_signer), "another station relays the same revision")]
+    if which in ("older", "after-clear"):
         newer_t = t + 2000 * MS
         if which == "older":
-            newer = hazard_origin(env, newer_t, 2, zone, radius=250, txid=zone + 1)
-            first = Step("rx", newer_t + 100 * MS, relay(newer, newer_t + 100 * MS, radius=250), "a relay of the hazard's change (revision 2)")
+            newer = hazard_origin(env, newer_t, seq + 1, zone, radius=250, txid=zone + 1)
+            first = Step("rx", newer_t + 100 * MS, relay(newer, newer_t + 100 * MS, radius=250), f"a relay of hazard {zone}'s change (revision 2)")
         else:
-            newer = hazard_origin(env, newer_t, 2, zone, function="hazardClear", txid=zone + 1)
-            first = Step("rx", newer_t, newer, "1002 clears the hazard")
+            newer = hazard_origin(env, newer_t, seq + 1, zone, function="hazardClear", txid=zone + 1)
+            first = Step("rx", newer_t, newer, f"1002 clears hazard {zone}")
         late = newer_t + 500 * MS
-        steps = [first, Step("rx", late, relay(appear, late, seq=2), "a late relay of the appearance (revision 1)")]
-    elif which == "stale":
+        return [first, Step("rx", late, relay(appear, late, seq + 1), "a late relay of the appearance (revision 1)")]
+    if which == "stale":
         age = rng.choice((29_999, 30_000, 30_001, 31_000, 45_000))
         gen = t - age * MS
-        origin = hazard_origin(env, gen, 1, zone, validity_ms=age + 10_000)
-        steps = [Step("rx", t, relay(origin, t), f"a relay of an origin {age} ms old")]
-    elif which == "unpermitted":  # 1004's basic ticket does not grant CONTINGENCY [HAZ-006]
-        origin = hazard_origin(env, t, 1, zone, sender=PEER2, signer="certificate")
-        steps = [Step("rx", later, relay(origin, later, by=PEER, signer="digest", originator=PEER2), "a relay of a 'hazard' declared by 1004, whose ticket lacks CONTINGENCY")]
-    elif which == "forged":
+        origin = hazard_origin(env, gen, seq, zone, validity_ms=age + 10_000)
+        return [Step("rx", t, relay(origin, t), f"a relay of an origin {age} ms old")]
+    if which == "unpermitted":  # 1004's basic ticket does not grant CONTINGENCY [HAZ-006]
+        origin = hazard_origin(env, t, seq, zone, sender=PEER2, signer="certificate")
+        return [Step("rx", later, relay(origin, later, by=PEER, signer="digest", originator=PEER2), f"a relay of 'hazard {zone}' declared by 1004, whose ticket lacks CONTINGENCY")]
+    if which == "forged":
         i = rng.randrange(len(appear) - 64, len(appear))
         forged = appear[:i] + bytes([appear[i] ^ (1 << rng.randrange(8))]) + appear[i + 1 :]
-        steps = [Step("rx", later, relay(forged, later), f"a relay whose origin's signature octet {i} is altered")]
-    else:
-        steps = [Step("rx", later, relay(appear, later, radius=rng.choice((151, 900))), "a relay whose zone differs from its origin's")]
-    return steps, RX_C
+        return [Step("rx", later, relay(forged, later), f"a relay whose origin's signature octet {i} is altered")]
+    return [Step("rx", later, relay(appear, later, radius=rng.choice((151, 900))), "a relay whose zone differs from its origin's")]
 
 
 _REENCODE_HEADERS = (
@@ -609,31 +634,29 @@ def _k_congestion(env: Environment, rng: random.Random, t: int) -> tuple[list[St
     cont_params = codec.to_json("FunctionParameters", cont["parameters"])
     steps.append(Step("rx", t, env.coordination("propose", OPERATOR, t, 1, participants=(OPERATOR, IUT_ID)), "PROPOSE 1002 -> 1001 (to commit to)"))
     own = 0  # the IUT's own transactions, numbered from 0
-    queued = rng.choice(("beacon", "propose", "contingency", "commit", "abort"))
-    kinds = [rng.choice(("beacon", "propose", "propose", "contingency", "commit", "abort")) for _ in range(rng.randint(2, 18))]
-    if queued not in kinds:
-        kinds.append(queued)
     at = t
-    for i, kind in enumerate(kinds):
-        at += rng.choice((1, 1, 2, 10)) * MS
-        fields = {"queue": True, "expectFrames": 0, **({"cbr": cbr} if i == 0 else {})}
-        if kind == "beacon":
-            fields.update(action="beacon", state=_own_state(env, at))
-        elif kind in ("propose", "contingency"):
-            fields.update(action="propose", function="yieldPass" if kind == "propose" else "contingency", participants=[IUT_ID, PEER], resource={"kind": "crossing", "id": 12},
-                          durationMs=5000, parameters=yield_params if kind == "propose" else cont_params)
-            own += 1
-        elif kind == "commit":
-            fields.update(action="commit", initiator=OPERATOR, transactionId=7)
-        else:
-            if own == 0:
-                continue
-            fields.update(action="abort", initiator=IUT_ID, transactionId=rng.randrange(own), reason="conflictDetected")
-        steps.append(Step("trigger", at, note=f"{kind}, queued", fields=fields))
-    wait = rng.choice((1, 1, 5, 50, 99, 101, 150))
-    steps.append(Step("trigger", at + wait * MS, note=f"the transmission opportunity {wait} ms after the last frame queued", fields={"action": "transmit"}))
-    if rng.random() < 0.3:
-        steps.append(Step("trigger", at + (wait + 1) * MS, note="another opportunity", fields={"action": "transmit"}))
+    # two batches: the first sent while every frame is fresh, the second after some lapsed
+    for batch, waits in enumerate(((1, 1, 5, 50, 99), (101, 150, 300))):
+        kinds = [rng.choice(("beacon", "propose", "propose", "contingency", "commit", "abort")) for _ in range(rng.randint(2, 12))]
+        for i, kind in enumerate(kinds):
+            at += rng.choice((1, 1, 2, 10, 60)) * MS
+            fields: dict[str, Any] = {"queue": True, "expectFrames": 0, **({"cbr": cbr} if i == batch == 0 else {})}
+            if kind == "beacon":
+                fields.update(action="beacon", state=_own_state(env, at))
+            elif kind in ("propose", "contingency"):
+                fields.update(action="propose", function="yieldPass" if kind == "propose" else "contingency", participants=[IUT_ID, PEER], resource={"kind": "crossing", "id": 12},
+                              durationMs=5000, parameters=yield_params if kind == "propose" else cont_params)
+                own += 1
+            elif kind == "commit":
+                fields.update(action="commit", initiator=OPERATOR, transactionId=7)
+            else:
+                if own == 0:
+                    continue
+                fields.update(action="abort", initiator=IUT_ID, transactionId=rng.randrange(own), reason="conflictDetected")
+            steps.append(Step("trigger", at, note=f"{kind}, queued", fields=fields))
+        wait = rng.choice(waits)
+        at += wait * MS
+        steps.append(Step("trigger", at, note=f"the transmission opportunity {wait} ms after the last frame queued", fields={"action": "transmit"}))
     return steps, ("tx.beacon", "tx.coordination", "tx.congestion", "rx.coordination")
 
 
@@ -661,6 +684,7 @@ DIFFERENTIAL_KINDS: dict[str, tuple[int, Builder]] = {
     "reencoded": (2, _k_reencoded),
     "noncanonical": (2, _k_noncanonical),
     "slow-neighbour": (2, _k_slow_neighbour),
+    "signers": (1, _k_signers),
     "beacon-load": (2, _k_beacon_load),
     "congestion": (3, _k_congestion),
 }
