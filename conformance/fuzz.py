@@ -56,9 +56,10 @@ checks those).
 
 Differential mode adds kinds whose findings are not accepted frames
 (:data:`DIFFERENTIAL_KINDS`): degraded beacons; every kind of signer not to
-believe, in one scenario; triggers of the transmit side; relayed hazards, their revisions (fresh, duplicate, older, after the
-clear, at and past the relay maximum age) and their origins (not permitted,
-forged, misstated) [HAZ-003]..[HAZ-012]; frames with a header component the
+believe, in one scenario; triggers of the transmit side; relayed hazards,
+their revisions (fresh, duplicate, older, after the clear, at and past the
+relay maximum age) and their origins (not permitted, forged, misstated)
+[HAZ-003]..[HAZ-012]; frames with a header component the
 signature does or does not cover, which a verifier over a re-encoding
 judges wrongly [SEC-011]; correctly signed non-canonical forms [SEC-001],
 [PKI-004]; neighbours at the slowest adapted beacon interval [CNG-040];

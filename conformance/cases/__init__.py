@@ -43,7 +43,7 @@ __all__ = ["FAMILIES", "catalog", "configure_for", "configure_for_receiver", "co
 
 tx_checker = check_trigger
 FAMILIES.setdefault("hazard", hazard_family)  # relayed hazards, spec/hazards.md
-FAMILIES["hazard-table"] = hazard_table_family  # the hazard table bound [HAZ-014]
+FAMILIES["hazard"] = hazard_table_family(FAMILIES["hazard"])  # and the table's bound [HAZ-014]
 FAMILIES.setdefault("scenario-families", family_cases)  # spec/traces.md, scenario families
 
 

@@ -16,7 +16,7 @@ fuzzer (:mod:`conformance.fuzz`) draws relays from the same code.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Any
 
 from v2vproto.station.hazard import MAX_HAZARDS
@@ -25,7 +25,7 @@ from ..model import Case, Step
 from .env import MS, OPERATOR, PEER, T0, Environment
 from .families import RX_ALL, _case, pre, rx
 
-__all__ = ["hazard_origin", "hazard_relay", "hazard_table_family"]
+__all__ = ["hazard_origin", "hazard_relay", "hazard_table_cases", "hazard_table_family"]
 
 #: the first zone number the table cases use (one hazard per zone)
 ZONE0 = 101
@@ -88,7 +88,17 @@ def hazard_relay(
     return env.sign(value, by, t, signer=signer)
 
 
-def hazard_table_family(env: Environment) -> Iterator[Case]:
+def hazard_table_family(relays: Callable[[Environment], Iterator[Case]]) -> Callable[[Environment], Iterator[Case]]:
+    """The "hazard" family: the relay cases of ``relays``, then the table's."""
+
+    def family(env: Environment) -> Iterator[Case]:
+        yield from relays(env)
+        yield from hazard_table_cases(env)
+
+    return family
+
+
+def hazard_table_cases(env: Environment) -> Iterator[Case]:
     F = "hazard"
     t = T0
     n = MAX_HAZARDS
