@@ -507,7 +507,7 @@ def _faults() -> dict[str, Fault]:
             "takes relayed hazards whatever their age, and duplicates and older revisions of known hazards",
             ("HAZ-008", "HAZ-009", "HAZ-010"),
             _station_iut(StaleRelayStation, "accepts-stale-relays"),
-            ("HAZ-009-a", "HAZ-009-b", "HAZ-010-a", "HAZ-010-b", "HAZ-008-a", "CTX-004-a"),
+            ("HAZ-009-a", "HAZ-009-b", "HAZ-010-a", "HAZ-010-b", "HAZ-008-a", "CTX-004-a") + tuple(f"HAZ-014-{x}" for x in "abcd"),
         ),
         Fault(
             "relay-origin-unchecked",

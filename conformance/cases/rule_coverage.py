@@ -111,8 +111,8 @@ def hazard_table_cases(env: Environment) -> Iterator[Case]:
 
     at = t + (n + 40) * MS  # after the table is filled; every origin still fresh [HAZ-008]
 
-    def relay(i: int, when: int, seq: int, note: str, expect: str, of: bytes | None = None) -> Step:
-        return rx(hazard_relay(env, origins[i] if of is None else of, PEER, when, seq, ZONE0 + i, txid=300 + seq), when, note, expect=expect)
+    def relay(i: int, when: int, seq: int, note: str, expect: str, of: bytes | None = None, radius: int = 150) -> Step:
+        return rx(hazard_relay(env, origins[i] if of is None else of, PEER, when, seq, ZONE0 + i, radius=radius, txid=300 + seq), when, note, expect=expect)
 
     yield _case(
         "HAZ-014-a", F, ("HAZ-014", "HAZ-009", "HAZ-012"),
@@ -139,7 +139,7 @@ def hazard_table_cases(env: Environment) -> Iterator[Case]:
         + [
             pre(change, t + n * MS, f"1002 changes hazard zone {ZONE0} (revision 2)", expect="ACCEPT OK"),
             pre(hazard_origin(env, t + (n + 1) * MS, n + 2, ZONE0 + n), t + (n + 1) * MS, f"1002 declares hazard zone {ZONE0 + n}: one too many", expect="ACCEPT OK"),
-            relay(0, at, 1, f"1003 relays zone {ZONE0}'s revision 2: still held", "REJECT REPLAYED_SPDU", of=change),
+            relay(0, at, 1, f"1003 relays zone {ZONE0}'s revision 2: still held", "REJECT REPLAYED_SPDU", of=change, radius=250),
             relay(1, at + 10 * MS, 2, f"1003 relays zone {ZONE0 + 1}: the least recently updated, dropped", "ACCEPT OK"),
         ],
         RX_ALL,
