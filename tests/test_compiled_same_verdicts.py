@@ -5,9 +5,14 @@ tables after each, decode targets) and seeded mutants of the corpus frames
 (tools/verdict_transcript.py), run once as installed and once with
 ``V2V_PURE=1``.
 
-In a checkout or a plain install nothing is compiled and the comparison is
-skipped (the two runs would be the same code); the switch itself is tested
-always."""
+On a compiled installation the two runs are the installed package as it is
+and with ``V2V_PURE=1``.  In a checkout or a plain install (CI's) the test
+first builds the compiled wheel itself (``V2V_COMPILE=1 pip wheel``, Cython
+fetched as a build dependency, about two minutes on the 2-core machine),
+unpacks it and runs both transcripts on it; it is skipped only when this
+machine cannot compile (no Cython from the package index, no C compiler, no
+Python headers), which the build's warning says.  The switch itself is
+tested always."""
 
 from __future__ import annotations
 
@@ -15,6 +20,7 @@ import json
 import os
 import subprocess
 import sys
+import zipfile
 from pathlib import Path
 
 import pytest
@@ -38,21 +44,42 @@ def _installed_compiled() -> list[str]:
     return found
 
 
-def _transcript(tmp_path: Path, pure: bool) -> dict:
+def _transcript(tmp_path: Path, pure: bool, site: Path | None = None) -> dict:
     out = tmp_path / ("pure.json" if pure else "installed.json")
     env = {k: v for k, v in os.environ.items() if k != "V2V_PURE"}
     if pure:
         env["V2V_PURE"] = "1"
-    subprocess.run([sys.executable, str(TOOL), str(out)], check=True, env=env, cwd=tmp_path, timeout=600)
+    if site is not None:
+        env["PYTHONPATH"] = str(site) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    subprocess.run([sys.executable, str(TOOL), str(out)], check=True, env=env, cwd=tmp_path, timeout=900)
     return json.loads(out.read_text(encoding="utf-8"))
+
+
+def _build_compiled(tmp_path: Path) -> Path:
+    """The compiled wheel of this checkout, unpacked (a directory for PYTHONPATH)."""
+    wheels = tmp_path / "wheels"
+    env = {**os.environ, "V2V_COMPILE": "1"}
+    done = subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", str(ROOT), "--no-deps", "-q", "-w", str(wheels)],
+        capture_output=True, text=True, env=env, timeout=1200,
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    (wheel,) = wheels.glob("v2vproto-*.whl")
+    if wheel.name.endswith("-none-any.whl"):  # the build fell back to pure Python and said why
+        pytest.skip("this machine cannot compile the receive path: " + done.stderr.strip()[-500:])
+    site = tmp_path / "site"
+    with zipfile.ZipFile(wheel) as zf:
+        zf.extractall(site)
+    return site
 
 
 @pytest.mark.rule("RCV-001", "RCV-002")
 @pytest.mark.slow
 def test_compiled_and_pure_give_the_same_verdicts_and_tables(tmp_path: Path) -> None:
+    site = None
     if not _installed_compiled() or _pure.PURE:
-        pytest.skip("the installed v2vproto is not compiled (V2V_COMPILE=1 pip install . compiles it)")
-    compiled, pure = _transcript(tmp_path, pure=False), _transcript(tmp_path, pure=True)
+        site = _build_compiled(tmp_path)
+    compiled, pure = _transcript(tmp_path, pure=False, site=site), _transcript(tmp_path, pure=True, site=site)
     assert "v2vproto.station.checks" in compiled.pop("compiled")
     assert pure.pop("compiled") == []
     assert len(pure["catalog"]) >= 300 and len(pure["mutants"]) > 1000

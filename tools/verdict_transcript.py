@@ -66,7 +66,7 @@ def catalog_transcript() -> list[dict[str, Any]]:
 
 
 def corpus_transcript() -> list[dict[str, Any]]:
-    sys.path.insert(0, str(ROOT))
+    sys.path.append(str(ROOT))  # after the installed packages: a compiled v2vproto on PYTHONPATH wins
     from fuzz.station_env import make_station
 
     out = []
@@ -92,7 +92,7 @@ def corpus_transcript() -> list[dict[str, Any]]:
 
 def decode_transcript() -> list[dict[str, Any]]:
     """Each decode target's answer on its corpus files: the value, or the error and its text."""
-    sys.path.insert(0, str(ROOT))
+    sys.path.append(str(ROOT))  # after the installed packages: a compiled v2vproto on PYTHONPATH wins
     from fuzz.targets import CORPUS, decode_targets
     from v2vproto.codec import DecodeError
 
@@ -114,7 +114,7 @@ def mutant_transcript(count: int = 3000, seed: int = 17) -> list[dict[str, Any]]
     turn, so replay, sequence and belief state carry over as on a radio."""
     import random
 
-    sys.path.insert(0, str(ROOT))
+    sys.path.append(str(ROOT))  # after the installed packages: a compiled v2vproto on PYTHONPATH wins
     from fuzz.station_env import make_station
 
     rng = random.Random(seed)
