@@ -14,7 +14,8 @@ and goes on pure-Python.
 
 The pure-Python code stays the reference: ``tests/test_compiled_same_verdicts.py``
 compares every verdict and table of the conformance catalog and the fuzz
-corpus between the two, whenever the installed package is compiled.
+corpus between the two (building the compiled wheel itself when the
+installed package is pure).
 """
 
 from __future__ import annotations
