@@ -252,9 +252,13 @@ def test_trailing_and_truncated_frames_are_invalid_input(signer):
     for extra in (b"\x00", b"\xff\xff", bytes(16)):
         e = _err(f + extra)
         assert e.reason == Reason.INVALID_INPUT and e.rule == "SEC-002"
+    # ending after the certificate list's count and before the certificate's
+    # last octet is INVALID_CERTIFICATE, anywhere else INVALID_INPUT [SEC-002]
+    cert = parse_envelope(f).signer_certificate if signer == "certificate" else None
+    inside = range(f.index(cert), f.index(cert) + len(cert)) if cert else range(0)
     for cut in range(0, len(f)):
         e = _err(f[:cut])
-        assert e.reason in (Reason.INVALID_INPUT, Reason.INVALID_CERTIFICATE), cut
+        assert e.reason == (Reason.INVALID_CERTIFICATE if cut in inside else Reason.INVALID_INPUT), cut
 
 
 @pytest.mark.rule("SEC-002")

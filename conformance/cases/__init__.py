@@ -22,6 +22,7 @@ from .congestion import CONGESTION_CHECKS, congestion_family
 from .families import FAMILIES
 from . import canonical  # noqa: F401,E402  (registers the "canonical" family)
 from . import mut_security  # noqa: F401,E402  (registers the "mut-security" family)
+from . import truncation  # noqa: F401,E402  (registers the "truncation" family)
 from .txchecks import TX_CHECKS, check_trigger
 
 FAMILIES["congestion"] = congestion_family  # spec/congestion.md
