@@ -31,6 +31,7 @@ from .rule_coverage import hazard_table_family  # noqa: E402
 from .scenario_families import family_cases  # noqa: E402
 from .pinning import coverage_family, pinning_family  # noqa: E402
 from .wsmp import wsmp_family  # noqa: E402
+from . import mut_trust  # noqa: F401,E402  (registers the "mut-trust" family)
 
 FAMILIES["pinning"] = pinning_family
 FAMILIES["coverage"] = coverage_family

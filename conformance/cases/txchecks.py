@@ -202,6 +202,7 @@ def check_trigger(step: Step, observed: dict[str, Any], state: dict[str, Any]) -
         frames = [b64decode(f, "frames") for f in observed["frames"]]
     except ProtocolError as exc:
         return [(exc.rule, exc.detail)]
+    state["answer"] = observed  # for checks of the answer's own fields (conformance/cases/mut_trust.py)
     names = step.tx_checks or DEFAULT_CHECKS
     problems = _count(step, frames, state) if "count" in names else []
     if problems:
