@@ -61,6 +61,7 @@ UNDER_WIDE_CA = 1031  # its CA may issue a PSID its root may not
 EXTRA_PSID = 1032  # grants a PSID its CA may not issue
 UNDER_CARRIED_CA = 1033  # its CA is not known: frames must carry it
 UNKNOWN_TICKET = 1034  # an operator ticket of the edge CA the IUT is not told about
+ANCHOR_SIGNER = 1035  # a beacon "of 1035" signed by a trust anchor that grants our PSID (a CA: it binds no station)
 OTHER_PSID = 0x20
 
 
@@ -106,6 +107,14 @@ def edge_pki(psid: int) -> EdgePki:
 
     r = root("root", 2)
     r_narrow, r_range, r_open = root("narrow", 1, 0), root("range", 1, 1), root("open", 2, -1)
+    k = key("app-root")
+    r_app = Credential(
+        issue_certificate(
+            subject_key=k.public_key(), issuer=None, self_key=k, start=_ROOT_START, duration=("years", 10), name="v2vproto edge root with application permissions",
+            app_permissions={psid: make_ssp(BASIC_FUNCTIONS)}, cert_issue_permissions=[group_permissions({psid: None}, min_chain_length=2)],
+        ),
+        k,
+    )
     aa = ca("aa", r)
     short = ca("short", r, duration=("hours", 480))  # ends T32 + 10 days
     early = ca("early", r, start=_ROOT_START - 1, duration=("years", 1))
@@ -129,10 +138,11 @@ def edge_pki(psid: int) -> EdgePki:
         EXTRA_PSID: ticket(EXTRA_PSID, aa, perms={psid: make_ssp(BASIC_FUNCTIONS), OTHER_PSID: None}),
         UNDER_CARRIED_CA: ticket(UNDER_CARRIED_CA, carried),
         UNKNOWN_TICKET: ticket(UNKNOWN_TICKET, aa, perms=operator),
+        ANCHOR_SIGNER: r_app,
     }
     cas = (aa, short, early, aa_narrow, aa_range, aa_open, min2, wide)
-    known = tuple(c.certificate for c in cas) + tuple(c.certificate for sid, c in sorted(t.items()) if sid not in (UNDER_CARRIED_CA, UNKNOWN_TICKET))
-    return EdgePki(tuple(c.certificate for c in (r, r_narrow, r_range, r_open)), known, carried.certificate, t)
+    known = tuple(c.certificate for c in cas) + tuple(c.certificate for sid, c in sorted(t.items()) if sid not in (UNDER_CARRIED_CA, UNKNOWN_TICKET, ANCHOR_SIGNER))
+    return EdgePki(tuple(c.certificate for c in (r, r_narrow, r_range, r_open, r_app)), known, carried.certificate, t)
 
 
 def _environment(env: Environment, pki: EdgePki) -> dict[str, Any]:
@@ -234,6 +244,14 @@ def mut_trust_family(env: Environment) -> Iterator[Case]:
         "a PROPOSE of a ticket whose chain has 2 certificates below a root allowing 1: REJECT INCONSISTENT_CHAIN_PERMISSIONS",
         [rx(propose(BELOW_NARROW_ROOT, T0), T0, f"PROPOSE of {BELOW_NARROW_ROOT}", expect="REJECT INCONSISTENT_CHAIN_PERMISSIONS")],
         RX_ALL,
+    )
+
+    # -- PKI-025 / TRU-006: a chain of one certificate, the anchor itself ----------------------------
+    yield case(
+        "TRU-006",
+        ("PKI-025", "PKI-003", "TRU-002"),
+        "a beacon signed by a trust anchor that grants our PSID: its chain (one certificate) is valid and the signature verifies, but a CA certificate binds no station: REJECT STATION_CERTIFICATE_MISMATCH",
+        [rx(beacon(ANCHOR_SIGNER, T0), T0, "beacon 'of 1035' signed by the anchor", expect="REJECT STATION_CERTIFICATE_MISMATCH")],
     )
 
     # -- PKI-020 / SEC-031: an issuer carried by the frame completes the chain ----------------------
@@ -448,6 +466,18 @@ def _trigger_answers(env: Environment, case: Any) -> Iterator[Case]:
             q(t + 400 * MS, "PROPOSE 2, queued"),
             transmit(t + 500 * MS, "exactly 100 ms after PROPOSE 2: still in time, sent", 1, 0),
         ],
+        TXQ,
+        edge=False,
+    )
+
+    now = lambda t_, note, **f: trigger("propose", t_, note, ("count", "encoding", "cng-load", "answer"), "preamble", expect="frames 1", **prop, **f)  # noqa: E731
+    yield case(
+        "CNG-011",
+        ("CNG-012", "IUT-050"),
+        "frames sent at once (outside the queue) count against the budget: at CBR 0.9, after twelve PROPOSEs sent at once (492 + 11 x 310 = 3902 us of air; the class-4 budget is 4000 us per second), a queued PROPOSE (310 us) no longer fits and none goes",
+        [now(t + i * MS, f"PROPOSE {i}, sent at once", **({"cbr": 0.9} if i == 0 else {})) for i in range(12)]
+        + [q(t + (12 + i) * MS, f"PROPOSE {12 + i}, queued") for i in range(3)]
+        + [transmit(t + 15 * MS, "the opportunity: 98 us of the class-4 budget left", 0, 0)],
         TXQ,
         edge=False,
     )
