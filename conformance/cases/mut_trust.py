@@ -62,6 +62,9 @@ EXTRA_PSID = 1032  # grants a PSID its CA may not issue
 UNDER_CARRIED_CA = 1033  # its CA is not known: frames must carry it
 UNKNOWN_TICKET = 1034  # an operator ticket of the edge CA the IUT is not told about
 ANCHOR_SIGNER = 1035  # a beacon "of 1035" signed by a trust anchor that grants our PSID (a CA: it binds no station)
+UNDER_A_TICKET = 1036  # issued by a ticket (ISSUING_TICKET), which is no CA
+SECOND_GROUP = 1037  # its CA's first issuing group is for another PSID, the second for ours
+ISSUING_TICKET = 1038  # a ticket issued by the edge root itself, used to "issue" 1036
 OTHER_PSID = 0x20
 
 
@@ -97,6 +100,14 @@ def edge_pki(psid: int) -> EdgePki:
         )
         return Credential(cert, k)
 
+    def two_groups(label: str, issuer: Credential) -> Credential:
+        k = key(label)
+        cert = issue_certificate(
+            subject_key=k.public_key(), issuer=issuer, start=_ROOT_START, duration=("years", 5), name=f"v2vproto edge CA {label}",
+            cert_issue_permissions=[group_permissions({OTHER_PSID: None}), group_permissions({psid: None})],
+        )
+        return Credential(cert, k)
+
     def ticket(sid: int, issuer: Credential, *, start: int = _ROOT_START, duration: tuple[str, int] = ("years", 2), perms: dict[int, bytes | None] | None = None) -> Credential:
         k = key(f"aircraft-{sid}")
         cert = issue_certificate(
@@ -122,6 +133,17 @@ def edge_pki(psid: int) -> EdgePki:
     min2 = ca("min2", r, min_len=2)
     wide = ca("wide", r, psids={psid: None, OTHER_PSID: None})
     carried = ca("carried", r)
+    # a root that may issue every PSID, and under it a CA of two issuing groups
+    k = key("all-root")
+    r_all = Credential(
+        issue_certificate(
+            subject_key=k.public_key(), issuer=None, self_key=k, start=_ROOT_START, duration=("years", 10),
+            name="v2vproto edge root of every PSID", cert_issue_permissions=[group_permissions(None, min_chain_length=2)],
+        ),
+        k,
+    )
+    groups = two_groups("two-groups", r_all)
+    issuing = ticket(ISSUING_TICKET, r)
     operator = {psid: make_ssp(ALL_FUNCTIONS)}
     t = {
         STARTS_AT_T0: ticket(STARTS_AT_T0, aa, start=T32, duration=("hours", 1), perms=operator),
@@ -139,10 +161,13 @@ def edge_pki(psid: int) -> EdgePki:
         UNDER_CARRIED_CA: ticket(UNDER_CARRIED_CA, carried),
         UNKNOWN_TICKET: ticket(UNKNOWN_TICKET, aa, perms=operator),
         ANCHOR_SIGNER: r_app,
+        ISSUING_TICKET: issuing,
+        UNDER_A_TICKET: ticket(UNDER_A_TICKET, issuing),
+        SECOND_GROUP: ticket(SECOND_GROUP, groups),
     }
-    cas = (aa, short, early, aa_narrow, aa_range, aa_open, min2, wide)
+    cas = (aa, short, early, aa_narrow, aa_range, aa_open, min2, wide, groups)
     known = tuple(c.certificate for c in cas) + tuple(c.certificate for sid, c in sorted(t.items()) if sid not in (UNDER_CARRIED_CA, UNKNOWN_TICKET, ANCHOR_SIGNER))
-    return EdgePki(tuple(c.certificate for c in (r, r_narrow, r_range, r_open, r_app)), known, carried.certificate, t)
+    return EdgePki(tuple(c.certificate for c in (r, r_narrow, r_range, r_open, r_app, r_all)), known, carried.certificate, t)
 
 
 def _environment(env: Environment, pki: EdgePki) -> dict[str, Any]:
@@ -235,6 +260,8 @@ def mut_trust_family(env: Environment) -> Iterator[Case]:
         (UNDER_MIN2_CA, "REJECT INCONSISTENT_CHAIN_PERMISSIONS", "a CA of minChainLength 2 issuing a ticket directly (1 certificate below it, the end entity)"),
         (UNDER_WIDE_CA, "REJECT INCONSISTENT_CHAIN_PERMISSIONS", "a CA whose issuing permissions add PSID 0x20, which its root may not issue"),
         (EXTRA_PSID, "REJECT INCONSISTENT_CHAIN_PERMISSIONS", "a ticket granting PSID 0x20 besides ours, which its CA may not issue"),
+        (SECOND_GROUP, "ACCEPT OK", "a ticket of a CA whose first issuing group covers PSID 0x20 only and whose second covers ours: the covering group grants it"),
+        (UNDER_A_TICKET, "REJECT INCONSISTENT_CHAIN_PERMISSIONS", "a ticket 'issued' by another ticket (no certIssuePermissions: not a CA, it cannot issue)"),
     )
     for sid, verdict, what in lengths:
         yield case("PKI-022", ("TRU-002",), f"{what}: {verdict}", [rx(beacon(sid, T0), T0, f"beacon of {sid}", expect=verdict)])
