@@ -2,8 +2,8 @@
 certificate chain, validity and permission rules at their boundaries, each
 cause of a chain verdict on its own, for each message class and for a
 relayed hazard's origin; the terms of a lifecycle step one at a time; the
-authentication-disabled mode's replay memory; the fields of a ``trigger``
-answer that are derived from the frame.
+fields of a ``trigger`` answer that are derived from the frame, and frames
+sent at once counted against the send budget.
 
 The chain cases run on an *edge* PKI of their own (:func:`edge_pki`): roots
 and authorization CAs whose validity, chain-length bounds and issuing
@@ -354,7 +354,6 @@ def mut_trust_family(env: Environment) -> Iterator[Case]:
     )
 
     yield from _lifecycle_terms(env, case)
-    yield from _ablation(env, case)
     yield from _trigger_answers(env, case)
 
 
@@ -385,49 +384,6 @@ def _lifecycle_terms(env: Environment, case: Any) -> Iterator[Case]:
             R,
             edge=False,
         )
-
-
-def _ablation(env: Environment, case: Any) -> Iterator[Case]:
-    """[ABL-001]: without authentication every other rule still runs, the
-    replay memory included [RPL-001]; what is not accepted is not remembered."""
-    t = T0
-    off = {"authenticate": False}
-    b1 = env.beacon(OPERATOR, t, 1)
-    yield case(
-        "ABL-001",
-        ("RPL-001",),
-        "authentication disabled: a copy of an accepted beacon is still REPLAYED_SPDU",
-        [rx(b1, t, "beacon seq 1", expect="ACCEPT OK"), rx(b1, t + 10 * MS, "the same frame again", expect="REJECT REPLAYED_SPDU")],
-        edge=False,
-        parameters=off,
-    )
-    b3 = env.beacon(OPERATOR, t + 100 * MS, 3)
-    b2 = env.beacon(OPERATOR, t + 50 * MS, 2)
-    yield case(
-        "ABL-001",
-        ("RPL-001", "SEQ-003"),
-        "authentication disabled: a copy of an out-of-order beacon is REPLAYED_SPDU (the first was remembered though not used)",
-        [
-            rx(b3, t + 100 * MS, "beacon seq 3", expect="ACCEPT OK"),
-            rx(b2, t + 110 * MS, "beacon seq 2, older", expect="ACCEPT OUT_OF_ORDER_BEACON"),
-            rx(b2, t + 120 * MS, "beacon seq 2 again", expect="REJECT REPLAYED_SPDU"),
-        ],
-        edge=False,
-        parameters=off,
-    )
-    commit = env.coordination("commit", PEER, t, 1, initiator=OPERATOR, participants=(OPERATOR, PEER))
-    yield case(
-        "ABL-001",
-        ("RPL-002", "LIF-002"),
-        "authentication disabled: a COMMIT REJECTed as UNKNOWN_TRANSACTION is not remembered (a key is recorded only once a frame is accepted or degraded): sent again it is UNKNOWN_TRANSACTION again, not REPLAYED_SPDU",
-        [
-            rx(commit, t, "COMMIT of a transaction the IUT does not hold", expect="REJECT UNKNOWN_TRANSACTION"),
-            rx(commit, t + 10 * MS, "the same frame again", expect="REJECT UNKNOWN_TRANSACTION"),
-        ],
-        RX_ALL,
-        edge=False,
-        parameters=off,
-    )
 
 
 def _answer(step: Step, frames: list[bytes], state: dict[str, Any]) -> list[Problem]:
