@@ -443,7 +443,7 @@ def _faults() -> dict[str, Fault]:
             "takes a COMMIT or ABORT from a station outside the participants as a responder's",
             ("LIF-003",),
             _station_iut(ReferenceStation, "commit-from-non-participant", replace_check(RECEIVE_CHECKS, "lifecycle", _outsider_lifecycle)),
-            ("LIF-003-a", "LIF-003-b"),
+            ("LIF-003-a", "LIF-003-b", "LIF-010-y"),
         ),
         Fault(
             "signature-over-reencoding",
@@ -460,7 +460,7 @@ def _faults() -> dict[str, Fault]:
             _NoSignatureIut,
             # TRU-005-e is rejected by the lifecycle (NON-STRICT); RPL-002-a's forged
             # preamble is accepted (INCONCLUSIVE)
-            ("TRU-005-a", "TRU-005-b", "TRU-005-c", "TRU-005-d", "DEG-007-a", "PKI-023-a", "PKI-002-a")
+            ("TRU-005-a", "TRU-005-b", "TRU-005-c", "TRU-005-d", "DEG-007-a", "PKI-023-a", "PKI-002-a", "HAZ-005-v")
             # the scenario traces' forged spoofs, tampered and refreshed replays
             + ("TRC-042-a", "TRC-042-b", "TRC-042-c", "TRC-042-d", "TRC-042-g", "TRC-042-h")
             # a relayed hazard's forged origin [HAZ-005]
@@ -501,6 +501,7 @@ def _faults() -> dict[str, Fault]:
             ("TRU-003", "PKI-024"),
             _station_iut(ReferenceStation, "certificate-validity-ignored", replace_check(RECEIVE_CHECKS, "validity", _certificate_validity_ignored)),
             ("TRU-003-a", "TRU-003-b", "RPL-001-f", *(f"TIM-004-{x}" for x in "ikmoqsu")),
+            ("TRU-003-a", "TRU-003-b", "RPL-001-f", "TRU-003-s", "TRU-003-t", "TRU-003-y", "TRU-003-z"),
         ),
         Fault(
             "accepts-stale-relays",
@@ -536,7 +537,7 @@ def _faults() -> dict[str, Fault]:
             "one send queue without classes: first in, first out, every frame under the beacon class's budget",
             ("CNG-001", "CNG-002", "CNG-030", "CNG-033"),
             _scheduler_iut(_OneQueueScheduler, "no-prioritisation"),
-            ("CNG-030-a", "CNG-030-b", "CNG-031-a", "CNG-012-a", "CNG-002-a", "CNG-033-a"),
+            ("CNG-030-a", "CNG-030-b", "CNG-031-a", "CNG-012-a", "CNG-002-a", "CNG-033-a", "CNG-011-z"),
         ),
         Fault(
             "beacons-never-adapted",
@@ -550,7 +551,7 @@ def _faults() -> dict[str, Fault]:
             "sends queued frames however long they waited, past their queue delay",
             ("CNG-032", "CNG-022"),
             _scheduler_iut(_LateScheduler, "late-sends"),
-            ("CNG-032-a", "CNG-022-a"),
+            ("CNG-032-a", "CNG-022-a", "CNG-032-z"),
         ),
         Fault(
             "neighbor-expiry-10hz",
