@@ -443,7 +443,7 @@ def _faults() -> dict[str, Fault]:
             "takes a COMMIT or ABORT from a station outside the participants as a responder's",
             ("LIF-003",),
             _station_iut(ReferenceStation, "commit-from-non-participant", replace_check(RECEIVE_CHECKS, "lifecycle", _outsider_lifecycle)),
-            ("LIF-003-a", "LIF-003-b", "LIF-010-y"),
+            ("LIF-003-a", "LIF-003-b", "LIF-010-x"),
         ),
         Fault(
             "signature-over-reencoding",

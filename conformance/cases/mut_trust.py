@@ -16,14 +16,17 @@ one generated in the last microsecond of the end second is still valid
 
 Every step states its expected answer (``expect=``), written from the spec.
 IDs take letters from the end of the alphabet (``z`` downwards, per rule),
-so they never collide with the next free letters other modules take.
+skipping any ID another case module writes out, so they do not collide with
+the next free letters other modules take nor with the audit's.
 """
 
 from __future__ import annotations
 
+import re
 from collections.abc import Iterator
 from dataclasses import dataclass
 from functools import cache
+from pathlib import Path
 from typing import Any
 
 from v2vproto import codec
@@ -182,14 +185,30 @@ def _environment(env: Environment, pki: EdgePki) -> dict[str, Any]:
     }
 
 
+@cache
+def _written_ids() -> frozenset[str]:
+    """The case IDs the other case modules write out literally (the audit's
+    take ``-z``, ``-y``)."""
+    here = Path(__file__).resolve()
+    found: set[str] = set()
+    for path in here.parent.glob("*.py"):
+        if path != here:
+            found.update(re.findall(r"[\"']([A-Z]{2,4}-\d{3}-[a-z])[\"']", path.read_text(encoding="utf-8")))
+    return frozenset(found)
+
+
 class _ids:
-    """``<RULE>-<letter>``: letters from ``z`` downwards, per rule."""
+    """``<RULE>-<letter>``: letters from ``z`` downwards, per rule, skipping
+    the IDs another case module writes out (generated IDs elsewhere take the
+    first free letters, ``a`` onwards)."""
 
     def __init__(self) -> None:
         self.next: dict[str, str] = {}
 
     def __call__(self, rule: str) -> str:
         letter = self.next.get(rule, "z")
+        while f"{rule}-{letter}" in _written_ids():
+            letter = chr(ord(letter) - 1)
         self.next[rule] = chr(ord(letter) - 1)
         return f"{rule}-{letter}"
 
