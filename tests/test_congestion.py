@@ -245,7 +245,8 @@ def test_congestion_faults_are_caught_by_the_cli(fault, tmp_path):
     assert proc.returncode == 1
     results = {r["id"]: r["verdict"] for r in json.loads((tmp_path / "r.json").read_text())["results"]}
     failed = {c for c, v in results.items() if v == "FAIL"}
-    assert failed and failed == {c for c in FAULTS[fault].expected_failures if c.startswith("CNG-")}
+    # the expected failures among the cases run (CNG-011-z and CNG-032-z are the mut-trust family's)
+    assert failed and failed == {c for c in FAULTS[fault].expected_failures if c.startswith("CNG-") and c in results}
 
 
 # -- the link model's offered load -----------------------------------------------------------------
