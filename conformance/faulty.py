@@ -500,8 +500,7 @@ def _faults() -> dict[str, Fault]:
             "checks the chain but not that the ticket is valid at the generation time",
             ("TRU-003", "PKI-024"),
             _station_iut(ReferenceStation, "certificate-validity-ignored", replace_check(RECEIVE_CHECKS, "validity", _certificate_validity_ignored)),
-            ("TRU-003-a", "TRU-003-b", "RPL-001-f", *(f"TIM-004-{x}" for x in "ikmoqsu")),
-            ("TRU-003-a", "TRU-003-b", "RPL-001-f", "TRU-003-s", "TRU-003-t", "TRU-003-y", "TRU-003-z"),
+            ("TRU-003-a", "TRU-003-b", "RPL-001-f", *(f"TIM-004-{x}" for x in "ikmoqsu"), "TRU-003-s", "TRU-003-t", "TRU-003-y", "TRU-003-z"),
         ),
         Fault(
             "accepts-stale-relays",

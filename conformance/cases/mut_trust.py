@@ -202,8 +202,11 @@ class _ids:
     the IDs another case module writes out (generated IDs elsewhere take the
     first free letters, ``a`` onwards)."""
 
+    #: rules whose last letters another module generates (mut_security: PKI-022 from o up)
+    START = {"PKI-022": "n"}
+
     def __init__(self) -> None:
-        self.next: dict[str, str] = {}
+        self.next: dict[str, str] = dict(self.START)
 
     def __call__(self, rule: str) -> str:
         letter = self.next.get(rule, "z")
