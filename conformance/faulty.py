@@ -353,8 +353,6 @@ LENIENT_FAILURES = (
     "PKI-005-e", "PKI-005-g", "PKI-005-i", "PKI-005-p",
     "SEC-001-g", "SEC-001-k", "SEC-001-n", "SEC-001-o", "SEC-001-z",
     "SEC-006-c", "SEC-006-m", "SEC-012-f", "SEC-021-d",
-    # the truncation family: asn1tools reports a certificate cut short as a frame that ends early
-    "SEC-002-y",
 )
 
 
