@@ -38,6 +38,10 @@ FAMILIES["wsmp"] = wsmp_family
 from .audit import audit_family  # noqa: E402
 
 FAMILIES["audit"] = audit_family  # orders the expectation audit pinned (2026-12-16)
+from .mut_station import MUT_STATION_CHECKS, mut_station_family  # noqa: E402
+
+FAMILIES["mut-station"] = mut_station_family  # issue 15: the station's mutation survivors
+TX_CHECKS.update(MUT_STATION_CHECKS)
 
 __all__ = ["FAMILIES", "catalog", "configure_for", "configure_for_receiver", "coverage", "oracle_answers", "tx_checker"]
 
