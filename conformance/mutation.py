@@ -324,6 +324,26 @@ def _source(module: str) -> str:
     return _module_path(module).read_text(encoding="utf-8")
 
 
+@cache
+def _statement_starts(module: str) -> dict[int, int]:
+    """Line -> first line of the innermost statement whose own text (for a
+    compound statement, its header) holds it.  A case that runs a statement
+    runs one of its lines up to a mutant's, but not always the mutant's own:
+    ``a or b`` split over two lines skips the second when ``a`` is true."""
+    spans = []
+    for node in ast.walk(ast.parse(_source(module))):
+        if not isinstance(node, ast.stmt):
+            continue
+        body = getattr(node, "body", None)
+        end = body[0].lineno - 1 if isinstance(body, list) and body and isinstance(body[0], ast.stmt) else node.end_lineno or node.lineno
+        spans.append((max(end, node.lineno) - node.lineno, node.lineno, max(end, node.lineno)))
+    starts: dict[int, int] = {}
+    for _, start, end in sorted(spans, reverse=True):  # the innermost (shortest) last
+        for line in range(start, end + 1):
+            starts[line] = start
+    return starts
+
+
 def enumerate_mutants(modules: Sequence[str] | None = None, operators: Sequence[str] = OPERATORS) -> list[Mutant]:
     """Every mutant of ``modules`` (default: :data:`SCOPE`) by ``operators``,
     in a stable order (by file, then operator, then occurrence)."""
@@ -796,11 +816,19 @@ def _run_mutant(mutant: Mutant, by_speed: Sequence[Case], hits: dict[str, dict[s
         return MutantResult(mutant, "survived", detail="cosmic-ray made no mutation at this occurrence")
     new_line = mutated_line(mutant, source)
     lines = set(range(mutant.line, mutant.end_line + 1))
+    lines.update(range(_statement_starts(mutant.module).get(mutant.line, mutant.line), mutant.line))
     if mutant.import_time:
         reach = list(by_speed)
     else:
         reach = [c for c in by_speed if hits[c.id].get(mutant.module, set()) & lines]
     if not reach:
+        # a function a module-level statement calls (a default config's
+        # __post_init__) runs at import, before any case is traced: a mutant
+        # that breaks the import is killed by every case all the same
+        try:
+            Shadow(mutant.module, source)
+        except Exception as exc:
+            return MutantResult(mutant, "killed", killed_by="(import)", detail=f"{type(exc).__name__}: {exc}", mutated=new_line)
         return MutantResult(mutant, "survived", detail="no case reaches this line", mutated=new_line)
     try:
         with _time_limit(timeout):
