@@ -37,6 +37,7 @@ from typing import Any
 from v2vproto import codec, messages
 from v2vproto.codec import decode_pdu
 from v2vproto.security import parse_envelope
+from v2vproto.security.time import iso_to_time64
 
 from ..model import Case, Step
 from .env import IUT_ID, MS, OPERATOR, PEER, PEER2, S, T0, Environment
@@ -505,3 +506,6 @@ def _peek_cases(env: Environment) -> Iterator[Case]:
         body.pop(optional, None)
     yield _case("RCV-005", ("LIF-002",), "a COMMIT without any optional member (its second octet 0x40) is read as a coordination message: UNKNOWN_TRANSACTION",
                 [rx(env.sign((kind, body), OPERATOR, t), t, "1002 commits to (1001, 9), never proposed", expect="REJECT UNKNOWN_TRANSACTION")], RX_ALL)
+    late_century = iso_to_time64("2080-01-01T00:00:00Z")  # a TimestampMs of 2^41 ms or more (42 bits, [MSG-013])
+    yield _case("RCV-005", ("MSG-013", "TRU-003"), "a beacon generated in 2080 has its header read to the 42nd bit of generationTime: it agrees with the envelope, and 1002's ticket has expired (CERTIFICATE_EXPIRED)",
+                [rx(env.beacon(OPERATOR, late_century, 1), late_century, "1002's beacon generated and received on 2080-01-01", expect="REJECT CERTIFICATE_EXPIRED")])
