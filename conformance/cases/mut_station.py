@@ -112,6 +112,7 @@ def mut_station_family(env: Environment) -> Iterator[Case]:
     yield from _hazard_cases(env)
     yield from _station_cases(env)
     yield from _peek_cases(env)
+    yield from _replay_cases(env)
 
 
 class _ids:
@@ -509,3 +510,15 @@ def _peek_cases(env: Environment) -> Iterator[Case]:
     late_century = iso_to_time64("2080-01-01T00:00:00Z")  # a TimestampMs of 2^41 ms or more (42 bits, [MSG-013])
     yield _case("RCV-005", ("MSG-013", "TRU-003"), "a beacon generated in 2080 has its header read to the 42nd bit of generationTime: it agrees with the envelope, and 1002's ticket has expired (CERTIFICATE_EXPIRED)",
                 [rx(env.beacon(OPERATOR, late_century, 1), late_century, "1002's beacon generated and received on 2080-01-01", expect="REJECT CERTIFICATE_EXPIRED")])
+
+
+def _replay_cases(env: Environment) -> Iterator[Case]:
+    t = T0
+    first = env.coordination("propose", OPERATOR, t, 1)
+    steps = [pre(first, t, "1002's PROPOSE, generated and received at t", expect="ACCEPT OK")]
+    steps += [pre(env.beacon(OPERATOR, t + i * 15 * MS, i), t + i * 15 * MS, f"1002's beacon {i}", expect="ACCEPT OK") for i in range(1, 128)]
+    steps += [
+        rx(env.beacon(OPERATOR, t + 2000 * MS, 128), t + 2000 * MS, "beacon 128 at t + 2000 ms: the 129th key of 1002, the PROPOSE's still inside the 2000 ms window", expect="ACCEPT OK"),
+        rx(first, t + 2000 * MS, "the PROPOSE again, 2000 ms after its generation (still relevant)", expect="REJECT REPLAYED_SPDU"),
+    ]
+    yield _case("RPL-004", ("RPL-003", "RLV-002"), "a sender's 129th key at the replay window's edge: the oldest keys go and the floor rises, so a copy of its PROPOSE 2000 ms on is REPLAYED_SPDU", steps, RX_ALL)
