@@ -449,6 +449,26 @@ def _hazard_cases(env: Environment) -> Iterator[Case]:
     ]
     yield _case("HAZ-014", ("HAZ-012", "HAZ-009"), "the hazard table holds 256 hazards; the 257th drops the least recently updated, whose relay is then new", steps, RX_ALL)
 
+    # HAZ-012: only a newer revision updates the table.  One zone every 20 ms
+    # (fewer than 128 of 1002's keys in any 2000 ms, [RPL-004]); 1.9 s on,
+    # 1002 proposes zone 1 again with the origin time it has: not newer, so
+    # zone 1 stays the least recently updated and is the one zone 257 drops.
+    steps = []
+    seq = 0
+    for z in range(1, 258):
+        seq += 1
+        steps.append(pre(origin(t + z * 20 * MS, seq, txid=500 + z, resource=("zone", z)), t + z * 20 * MS, f"1002 declares zone {z}", expect="ACCEPT OK"))
+        if z == 95:
+            seq += 1
+            same = env.sign(env.coordination_value("propose", OPERATOR, t + 20 * MS, seq, txid=499, function="contingency", participants=(OPERATOR,), resource=("zone", 1), parameters=zone_params("contingency"), validity_ms=30_000, not_before=t + 20 * MS), OPERATOR, t + 20 * MS)
+            steps.append(rx(same, t + 1920 * MS, "1002 proposes zone 1 again, with zone 1's origin time, 1.9 s later: not newer [HAZ-012]", expect="DEGRADE DEGRADED_PAST_DEADLINE advisory"))
+    end = t + 258 * 20 * MS
+    steps += [
+        rx(relay(origin(t + 2 * 20 * MS, 2, txid=502, resource=("zone", 2)), PEER, end, 1, resource=("zone", 2)), end, "1003 relays zone 2: held, a duplicate", expect="REJECT REPLAYED_SPDU"),
+        rx(relay(origin(t + 20 * MS, 1, txid=501, resource=("zone", 1)), PEER, end + 10 * MS, 2, resource=("zone", 1), txid=301), end + 10 * MS, "1003 relays zone 1: dropped by zone 257, so judged as new", expect="ACCEPT OK"),
+    ]
+    yield _case("HAZ-012", ("HAZ-014", "HAZ-001"), "a PROPOSE of a hazard with the origin time already held does not update it: it stays the least recently updated and the 257th hazard drops it", steps, RX_ALL)
+
 
 def _station_cases(env: Environment) -> Iterator[Case]:
     t = T0
