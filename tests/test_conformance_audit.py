@@ -272,7 +272,7 @@ def test_every_stated_answer_agrees_with_the_header_age():
                 assert reason == "GENERATION_TIME_TOO_FAR_IN_FUTURE", (case.id, step.note, step.expect)
             elif past and not body.get("hazardRelay"):
                 assert reason == "GENERATION_TIME_TOO_FAR_IN_PAST", (case.id, step.note, step.expect)
-            if reason == "GENERATION_TIME_TOO_FAR_IN_FUTURE":
+            if reason == "GENERATION_TIME_TOO_FAR_IN_FUTURE" and not body.get("hazardRelay"):  # a relay's origin may be, [HAZ-008]
                 assert future, (case.id, step.note)
             if reason == "GENERATION_TIME_TOO_FAR_IN_PAST" and not body.get("hazardRelay"):
                 assert past, (case.id, step.note)
