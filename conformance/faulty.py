@@ -561,6 +561,19 @@ def _faults() -> dict[str, Fault]:
             ("CNG-040-a", "BEL-002-a", "BEL-002-b", "BEL-002-c", "BEL-002-d"),
         ),
     ]
+    # the mut-station cases (conformance/cases/mut_station.py) that catch these faults too
+    caught = {
+        "clock-tolerance-5s": ("HAZ-008-q",),
+        "stale-as-fresh": ("HAZ-012-m",),
+        "no-signature-check": ("HAZ-005-o",),
+        "certificate-validity-ignored": ("RCV-005-t",),
+        "accepts-stale-relays": ("HAZ-008-n", "HAZ-012-m", "HAZ-014-m"),
+        "always-digest": ("CNG-011-n", "CNG-011-o", "TX-005-m"),
+        "no-prioritisation": ("CNG-002-m", "CNG-002-n", "CNG-012-m", "CNG-030-m", "CNG-033-m"),
+        "beacons-never-adapted": ("CNG-002-m", "CNG-010-m", "CNG-020-m", "CNG-020-n", "CNG-020-o", "CNG-020-p"),
+        "late-sends": ("CNG-012-m", "CNG-032-m", "CNG-032-n", "CNG-032-o", "CNG-033-m"),
+    }
+    items = [dataclasses.replace(f, expected_failures=f.expected_failures + caught.get(f.name, ())) for f in items]
     return {f.name: f for f in items}
 
 
