@@ -245,7 +245,10 @@ def test_congestion_faults_are_caught_by_the_cli(fault, tmp_path):
     assert proc.returncode == 1
     results = {r["id"]: r["verdict"] for r in json.loads((tmp_path / "r.json").read_text())["results"]}
     failed = {c for c, v in results.items() if v == "FAIL"}
-    assert failed and failed == {c for c in FAULTS[fault].expected_failures if c.startswith("CNG-")}
+    from conformance.cases import catalog
+
+    family = {c.id for c in catalog() if c.family == "congestion"}  # -k congestion runs the family (the mut-station CNG cases are not in it)
+    assert failed and failed == {c for c in FAULTS[fault].expected_failures if c in family}
 
 
 # -- the link model's offered load -----------------------------------------------------------------
