@@ -48,7 +48,8 @@ def _bad(iut: type[ReferenceIut]) -> set[str]:
 
 @pytest.mark.rule("HAZ-014")
 def test_the_reference_passes_the_hazard_table_cases() -> None:
-    assert {c.id for c in _cases()} == {f"HAZ-014-{x}" for x in "abcd"}
+    # a..d (rule_coverage.py) and any later HAZ-014 case (the mut-station family's)
+    assert {f"HAZ-014-{x}" for x in "abcd"} <= {c.id for c in _cases()}
     assert _bad(ReferenceIut) == set()
 
 
