@@ -147,21 +147,27 @@ def reissue(tbs: bytes, issuer: Credential, *, head: bytes | None = None, tail: 
 # -- the open PKI --------------------------------------------------------------------
 
 
+def _root(seed: str, name: str, permissions: dict[str, Any]) -> Credential:
+    """A self-signed test root of 2026-01-01, ten years, issuing ``permissions``
+    (one PsidGroupPermissions), its key from the suite's seed and ``seed``."""
+    key = private_key_from_seed(SEED + seed, "root")
+    cert = issue_certificate(
+        subject_key=key.public_key(),
+        issuer=None,
+        self_key=key,
+        start=_t32("2026-01-01T00:00:00Z"),
+        duration=("years", 10),
+        name=name,
+        cert_issue_permissions=[permissions],
+    )
+    return Credential(cert, key)
+
+
 @cache
 def open_pki() -> tuple[Credential, Credential]:
     """(root, authorization CA) that may issue every PSID with every SSP."""
     start = _t32("2026-01-01T00:00:00Z")
-    root_key = private_key_from_seed(SEED + "-open", "root")
-    root = issue_certificate(
-        subject_key=root_key.public_key(),
-        issuer=None,
-        self_key=root_key,
-        start=start,
-        duration=("years", 10),
-        name="v2vproto open test root CA",
-        cert_issue_permissions=[group_permissions(None, min_chain_length=2)],
-    )
-    root_cred = Credential(root, root_key)
+    root_cred = _root("-open", "v2vproto open test root CA", group_permissions(None, min_chain_length=2))
     aa_key = private_key_from_seed(SEED + "-open", "aa")
     aa = issue_certificate(
         subject_key=aa_key.public_key(),
@@ -196,35 +202,15 @@ _OPAQUE_RANGE = (b"", b"\x01\xff", b"\x01\xf9")
 def opaque_root(psid: int) -> Credential:
     """A root that may issue ``psid`` only with the opaque SSPs of
     :data:`_OPAQUE_RANGE` [PKI-010], [PKI-022]."""
-    key = private_key_from_seed(SEED + "-opaque", "root")
     group = {"subjectPermissions": ("explicit", [{"psid": psid, "sspRange": ("opaque", list(_OPAQUE_RANGE))}]), "minChainLength": 2}
-    root = issue_certificate(
-        subject_key=key.public_key(),
-        issuer=None,
-        self_key=key,
-        start=_t32("2026-01-01T00:00:00Z"),
-        duration=("years", 10),
-        name="v2vproto opaque test root CA",
-        cert_issue_permissions=[group],
-    )
-    return Credential(root, key)
+    return _root("-opaque", "v2vproto opaque test root CA", group)
 
 
 @cache
 def bitmap_root(psid: int) -> Credential:
     """A root that may issue ``psid`` only, within :data:`_ROOT_RANGE`: the
     issuer against which a subordinate CA's bitmap range is compared [PKI-022]."""
-    key = private_key_from_seed(SEED + "-bitmap", "root")
-    root = issue_certificate(
-        subject_key=key.public_key(),
-        issuer=None,
-        self_key=key,
-        start=_t32("2026-01-01T00:00:00Z"),
-        duration=("years", 10),
-        name="v2vproto bitmap test root CA",
-        cert_issue_permissions=[group_permissions({psid: _ROOT_RANGE}, min_chain_length=2)],
-    )
-    return Credential(root, key)
+    return _root("-bitmap", "v2vproto bitmap test root CA", group_permissions({psid: _ROOT_RANGE}, min_chain_length=2))
 
 
 # -- the family ------------------------------------------------------------------------
