@@ -1,16 +1,22 @@
-"""Optional compiled receive path (issue 17): a hatchling build hook.
+"""The compiled receive path (issues 14 and 17): a hatchling build hook.
 
-A plain ``pip install .`` builds the pure-Python wheel, as always: no
-compiler, no Cython.  With ``V2V_COMPILE=1`` in the environment the wheel
-build also compiles the receive path's modules (:data:`COMPILED`) with Cython
-from the very same ``.py`` sources, unchanged ("pure Python mode", every
-annotation ignored, so the compiled module has the Python semantics of its
-source), and ships each extension beside its ``.py``.  Python then imports the
-extension; ``V2V_PURE=1`` at run time makes it import the ``.py`` again
-(:mod:`v2vproto._pure`).  When Cython or the compiler fails, the build warns
-and goes on pure-Python.
+``pip install .`` compiles the receive path's modules (:data:`COMPILED`) with
+Cython when the machine can: a C compiler and the Python headers are there.
+Each module is compiled from the very same ``.py`` source, unchanged ("pure
+Python mode", every annotation ignored, so the compiled module has the
+Python semantics of its source), and ships beside its ``.py``.  Python then
+imports the extension; ``V2V_PURE=1`` at run time makes it import the
+``.py`` again (:mod:`v2vproto._pure`).  Where there is no compiler, or Cython
+or the compiler fails, the build says so and goes on pure-Python: the same
+package, slower.  ``V2V_COMPILE`` chooses explicitly:
 
-    V2V_COMPILE=1 pip install .            # Cython and setuptools come as build dependencies
+    pip install .                          # compiled if a compiler and Python.h are found
+    V2V_COMPILE=0 pip install .            # pure Python, no compiler, no Cython
+    V2V_COMPILE=1 pip install .            # compile (warns and falls back when it cannot)
+
+An editable install (``pip install -e .``) never compiles: its ``.py``
+files are what runs, as a developer edits them.  Cython and setuptools are
+build dependencies only when a compile is attempted.
 
 The pure-Python code stays the reference: ``tests/test_compiled_same_verdicts.py``
 compares every verdict and table of the conformance catalog and the fuzz
@@ -23,13 +29,14 @@ from __future__ import annotations
 import os
 import shutil
 import sys
+import sysconfig
 import tempfile
 from pathlib import Path
 from typing import Any
 
 from hatchling.builders.hooks.plugin.interface import BuildHookInterface
 
-#: The modules a received frame runs through, compiled when V2V_COMPILE=1.
+#: The modules a received frame runs through, compiled unless V2V_COMPILE=0 (or no compiler).
 COMPILED = (
     "v2vproto/_frozen.py",
     "v2vproto/codec.py",
@@ -51,8 +58,29 @@ COMPILED = (
 )
 
 
-def _wanted() -> bool:
-    return os.environ.get("V2V_COMPILE", "") == "1"
+def _can_compile() -> str | None:
+    """None when this machine has what a compile needs, else what it lacks."""
+    cc = (os.environ.get("CC") or sysconfig.get_config_var("CC") or "cc").split()
+    if not cc or shutil.which(cc[0]) is None:
+        return f"no C compiler ({' '.join(cc) or 'cc'} not found)"
+    include = sysconfig.get_paths().get("include") or ""
+    if not os.path.exists(os.path.join(include, "Python.h")):
+        return f"no Python headers ({include}/Python.h not found; Debian: python3-dev)"
+    return None
+
+
+def _wanted(say: bool = False) -> bool:
+    """Whether this build compiles: V2V_COMPILE=1 yes, =0 no, unset when it can
+    (``say``: print why not when it cannot)."""
+    choice = os.environ.get("V2V_COMPILE", "").strip().lower()
+    if choice in ("1", "yes", "true"):
+        return True
+    if choice in ("0", "no", "false"):
+        return False
+    lacking = _can_compile()
+    if lacking is not None and say:
+        print(f"v2vproto: building the pure-Python wheel: {lacking}", file=sys.stderr)
+    return lacking is None
 
 
 class CompiledReceivePath(BuildHookInterface):
@@ -62,13 +90,13 @@ class CompiledReceivePath(BuildHookInterface):
         return ["cython>=3.0", "setuptools>=61"] if _wanted() else []
 
     def initialize(self, version: str, build_data: dict[str, Any]) -> None:
-        if self.target_name != "wheel" or version == "editable" or not _wanted():
+        if self.target_name != "wheel" or version == "editable" or not _wanted(say=True):
             return
         work = Path(tempfile.mkdtemp(prefix="v2v-compile-"))
         try:
             built = _compile(Path(self.root), work)
         except Exception as exc:  # no Cython, no compiler, a Cython error: the pure wheel
-            print(f"V2V_COMPILE: not compiled ({type(exc).__name__}: {exc}); building the pure-Python wheel", file=sys.stderr)
+            print(f"v2vproto: not compiled ({type(exc).__name__}: {exc}); building the pure-Python wheel", file=sys.stderr)
             shutil.rmtree(work, ignore_errors=True)
             return
         self._work = work
@@ -101,9 +129,11 @@ def _compile(root: Path, work: Path) -> list[tuple[Path, str]]:
     cwd = os.getcwd()
     os.chdir(src)  # module names follow the package folders
     try:
-        modules = cythonize(extensions, compiler_directives=directives, quiet=True, nthreads=0)
+        jobs = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+        modules = cythonize(extensions, compiler_directives=directives, quiet=True, nthreads=jobs if jobs > 1 else 0)
         dist = Distribution({"name": "v2vproto-compiled", "ext_modules": modules})
         cmd = build_ext(dist)
+        cmd.parallel = jobs  # the C compiles, one per core
         cmd.build_lib = str(work / "lib")
         cmd.build_temp = str(work / "tmp")
         cmd.ensure_finalized()

@@ -204,7 +204,13 @@ def _module_path(module: str) -> Path:
     if mod is None:
         __import__(module)
         mod = sys.modules[module]
-    return Path(mod.__file__)  # type: ignore[arg-type]
+    path = Path(mod.__file__)  # type: ignore[arg-type]
+    if path.suffix != ".py":
+        # a compiled installation: a mutant of the .py would not change what runs
+        raise RuntimeError(
+            f"{module} runs compiled ({path.name}): mutation analysis needs the .py sources to run (set V2V_PURE=1)"
+        )
+    return path
 
 
 def _display_path(path: Path) -> str:

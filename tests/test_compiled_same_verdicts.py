@@ -1,18 +1,20 @@
-"""The compiled receive path (``V2V_COMPILE=1``, hatch_build.py) gives every
-verdict and table the pure-Python reference gives: the whole conformance
-catalog (every request and answer), the fuzz corpus (station steps with the
-tables after each, decode targets) and seeded mutants of the corpus frames
+"""The compiled receive path (hatch_build.py: ``pip install .`` compiles it
+where a C compiler and the Python headers are found) gives every verdict and
+table the pure-Python reference gives: the whole conformance catalog (every
+request and answer), the fuzz corpus (station steps with the tables after
+each, decode targets) and seeded mutants of the corpus frames
 (tools/verdict_transcript.py), run once as installed and once with
 ``V2V_PURE=1``.
 
-On a compiled installation the two runs are the installed package as it is
-and with ``V2V_PURE=1``.  In a checkout or a plain install (CI's) the test
-first builds the compiled wheel itself (``V2V_COMPILE=1 pip wheel``, Cython
-fetched as a build dependency, about two minutes on the 2-core machine),
-unpacks it and runs both transcripts on it; it is skipped only when this
-machine cannot compile (no Cython from the package index, no C compiler, no
-Python headers), which the build's warning says.  The switch itself is
-tested always."""
+When the installed package is compiled (CI's, since its machine has a
+compiler), the two runs are that installation as it is and with
+``V2V_PURE=1``.  Otherwise (an editable install, a machine without a
+compiler) the test first builds the wheel itself the way ``pip install .``
+does (Cython fetched as a build dependency, about two minutes on the 2-core
+machine), unpacks it and runs both transcripts on it; it is skipped only when
+this machine cannot compile, which the build says.  The switch, the fallback
+to the pure wheel and the mutation tool's own switch to the sources are
+tested too."""
 
 from __future__ import annotations
 
@@ -55,10 +57,23 @@ def _transcript(tmp_path: Path, pure: bool, site: Path | None = None) -> dict:
     return json.loads(out.read_text(encoding="utf-8"))
 
 
+def _installed_compiled_site(tmp_path: Path) -> Path | None:
+    """The site directory of the installed v2vproto (not this checkout, which
+    the test session imports) when that installation is compiled."""
+    code = "import importlib.util as u; s = u.find_spec('v2vproto.station.checks'); print(s.origin if s else '')"
+    env = {k: v for k, v in os.environ.items() if k not in ("V2V_PURE", "PYTHONPATH")}
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=tmp_path, timeout=120)
+    origin = Path(done.stdout.strip() or "x.py")
+    if done.returncode != 0 or origin.suffix == ".py":
+        return None
+    return origin.parents[2]  # <site>/v2vproto/station/checks.<ext>
+
+
 def _build_compiled(tmp_path: Path) -> Path:
-    """The compiled wheel of this checkout, unpacked (a directory for PYTHONPATH)."""
+    """This checkout's wheel built as ``pip install .`` builds it, unpacked (a
+    directory for PYTHONPATH)."""
     wheels = tmp_path / "wheels"
-    env = {**os.environ, "V2V_COMPILE": "1"}
+    env = {k: v for k, v in os.environ.items() if k != "V2V_COMPILE"}  # the default: compile when the machine can
     done = subprocess.run(
         [sys.executable, "-m", "pip", "wheel", str(ROOT), "--no-deps", "-q", "-w", str(wheels)],
         capture_output=True, text=True, env=env, timeout=1200,
@@ -78,13 +93,40 @@ def _build_compiled(tmp_path: Path) -> Path:
 def test_compiled_and_pure_give_the_same_verdicts_and_tables(tmp_path: Path) -> None:
     site = None
     if not _installed_compiled() or _pure.PURE:
-        site = _build_compiled(tmp_path)
+        site = _installed_compiled_site(tmp_path) or _build_compiled(tmp_path)
     compiled, pure = _transcript(tmp_path, pure=False, site=site), _transcript(tmp_path, pure=True, site=site)
     assert "v2vproto.station.checks" in compiled.pop("compiled")
     assert pure.pop("compiled") == []
     assert len(pure["catalog"]) >= 300 and len(pure["mutants"]) > 1000
     for part in pure:
         assert compiled[part] == pure[part], part
+    # mutation analysis on a compiled installation mutates (and traces) the .py
+    # sources: the command starts itself again with V2V_PURE=1 and says so
+    env = {k: v for k, v in os.environ.items() if k != "V2V_PURE"}
+    if site is not None:
+        env["PYTHONPATH"] = str(site)
+    listed = subprocess.run(
+        [sys.executable, "-m", "v2vproto", "conformance", "mutate", "--list", "--file", "*/degrade.py"],
+        capture_output=True, text=True, env=env, cwd=tmp_path, timeout=600,
+    )
+    assert listed.returncode == 0, listed.stderr[-2000:]
+    assert "V2V_PURE=1" in listed.stderr
+    assert "degrade.py" in listed.stdout
+
+
+def test_a_machine_without_a_compiler_builds_the_pure_wheel(tmp_path: Path) -> None:
+    """``pip install .`` where no C compiler is found: the pure-Python wheel,
+    and the build says why (pip shows it with -v)."""
+    env = {k: v for k, v in os.environ.items() if k != "V2V_COMPILE"}
+    env["CC"] = "no-such-compiler-v2v"
+    done = subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", str(ROOT), "--no-deps", "-v", "-w", str(tmp_path)],
+        capture_output=True, text=True, env=env, timeout=600,
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    (wheel,) = tmp_path.glob("v2vproto-*.whl")
+    assert wheel.name.endswith("-py3-none-any.whl")
+    assert "no C compiler (no-such-compiler-v2v not found)" in done.stdout + done.stderr
 
 
 @pytest.mark.rule("RCV-001")

@@ -4,8 +4,9 @@ The package holds the codec compiled from ``asn1/`` (:mod:`v2vproto.codec`),
 example message builders (:mod:`v2vproto.messages`), the spec rule index
 (:mod:`v2vproto.spec_rules`) and the ``v2v`` command line (:mod:`v2vproto.cli`).
 Submodules are imported on demand so that ``import v2vproto`` stays cheap.
-An installation built with ``V2V_COMPILE=1`` runs the receive path compiled;
-``V2V_PURE=1`` runs its ``.py`` sources instead (:mod:`v2vproto._pure`).
+An installation built where a C compiler is found runs the receive path
+compiled (``hatch_build.py``); ``V2V_PURE=1`` runs its ``.py`` sources instead
+(:mod:`v2vproto._pure`).
 """
 
 from __future__ import annotations

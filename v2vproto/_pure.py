@@ -1,13 +1,15 @@
 """Which of the package's modules run compiled, and ``V2V_PURE=1`` to run none.
 
-A wheel built with ``V2V_COMPILE=1`` (``hatch_build.py``) ships the receive
+A compiled wheel (``hatch_build.py``: ``pip install .`` where a C compiler
+and the Python headers are found) ships the receive
 path's modules twice: the ``.py`` source (the reference) and a Cython
 extension built from that same source, which Python's import system prefers.
 With ``V2V_PURE=1`` in the environment, ``import v2vproto`` puts a finder
 first on ``sys.meta_path`` that loads every ``v2vproto`` module from its
 ``.py`` instead, so the same installation runs the pure-Python reference
-(the differential test, a mutation run, a bug hunt).  In a checkout or a plain
-install there is nothing compiled, and both are the same thing.
+(the differential test, a mutation run, a bug hunt).  In a checkout, an
+editable install or a pure wheel there is nothing compiled, and both are the
+same thing.
 """
 
 from __future__ import annotations
@@ -58,3 +60,17 @@ def compiled_modules() -> list[str]:
         for name, module in list(sys.modules.items())
         if (name == _PACKAGE or name.startswith(_PACKAGE + ".")) and str(getattr(module, "__file__", "") or "").endswith(suffixes)
     )
+
+
+def extension_beside(module: str) -> bool:
+    """Whether ``module`` (a v2vproto module name) would be imported from a
+    compiled extension: the installation ships one for it and V2V_PURE is not
+    set.  Nothing is imported to find out."""
+    if PURE:
+        return False
+    try:
+        spec = importlib.util.find_spec(module)
+    except (ImportError, ValueError):
+        return False
+    origin = str(getattr(spec, "origin", "") or "")
+    return origin.endswith(tuple(importlib.machinery.EXTENSION_SUFFIXES))

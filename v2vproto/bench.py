@@ -545,7 +545,7 @@ def run_bench(
         result.scaling = _scaling(pts, pool=512)
     result.seconds = time.perf_counter() - t_start
     env["loadAverageEnd"] = load_average()
-    # the v2vproto modules that ran compiled (V2V_COMPILE=1 builds; empty: pure Python)
+    # the v2vproto modules that ran compiled (hatch_build.py; empty: pure Python)
     env["compiledModules"] = compiled_modules()
     return result
 

@@ -25,8 +25,9 @@ Targets (issue 17): valid frames >= 0.8 x the limit, every early reject >= 8 x
 The JSON's "environment" records what the ratios were measured on: the CPU
 model, cores, Python, cryptography and OpenSSL versions, the OpenSSL verify
 rate, the load average at the start and the end, and the v2vproto modules
-that ran compiled (an installation built with V2V_COMPILE=1; V2V_PURE=1 runs
-the pure-Python sources).
+that ran compiled (``pip install .`` compiles the receive path where a C
+compiler and the Python headers are found; V2V_COMPILE=0 at install, or
+V2V_PURE=1 at run time, gives the pure-Python sources).
 --scaling adds 10/100/1000 neighbours and 10^4..10^6-frame streams, each in a
 fresh process (time per frame, peak RSS); it takes minutes.
 """
@@ -109,7 +110,8 @@ def render(doc: dict) -> None:
         f"[dim]{doc['seconds']:.1f} s on {env.get('cpuModel')} ({env.get('cpuCount')} cores), Python {env.get('python')}, "
         f"cryptography {env.get('cryptography')}, {env.get('openssl')}; load average {env.get('loadAverage')} at the start, "
         f"{env.get('loadAverageEnd')} at the end; "
-        + (f"{len(env['compiledModules'])} modules compiled (V2V_COMPILE=1)" if env.get("compiledModules") else "pure Python")
+        + (f"{len(env['compiledModules'])} modules compiled" if env.get("compiledModules")
+           else "pure Python (an install with a C compiler and the Python headers runs the receive path compiled)")
         + "[/]"
     )
 

@@ -414,12 +414,27 @@ def run_fuzz(args: argparse.Namespace) -> int:
     return ExitCode.OK if report.ok else ExitCode.FAILURE
 
 
+def _rerun_pure_if_compiled() -> None:
+    """Mutation analysis mutates the ``.py`` sources and traces which lines
+    each case runs, so it needs them to be what runs: in a compiled
+    installation the command starts itself again with ``V2V_PURE=1``."""
+    import os
+    import sys
+
+    from v2vproto import _pure
+
+    if _pure.extension_beside("v2vproto.station.checks") and os.environ.get("V2V_PURE") != "1":
+        err.print("v2v conformance mutate: this installation runs the receive path compiled; mutating its .py sources with V2V_PURE=1", markup=False)
+        os.execve(sys.executable, [sys.executable, *sys.orig_argv[1:]], {**os.environ, "V2V_PURE": "1"})
+
+
 def run_mutate(args: argparse.Namespace) -> int:
     import fnmatch
     from pathlib import Path
 
     from rich.table import Table
 
+    _rerun_pure_if_compiled()
     from conformance import mutation
 
     if args.sample is not None and args.sample < 1:
