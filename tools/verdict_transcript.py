@@ -11,7 +11,7 @@ neighbor and transaction tables, emitted frames), and for each case of
 ``fuzz/corpus/station`` every step's verdict and the station's neighbor,
 transaction and hazard tables after it; each decode target's answer on its
 corpus files; and the verdicts on seeded mutants of the station corpus frames.  ``compiled`` lists the v2vproto
-modules that ran compiled (empty in a checkout or a plain install).
+modules that ran compiled (empty in a checkout, an editable install or a pure wheel).
 """
 
 from __future__ import annotations
