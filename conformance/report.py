@@ -20,6 +20,7 @@ from typing import Any
 from rich.console import Console
 from rich.table import Table
 
+from .caseids import sort_key
 from .model import WORST_FIRST, Result, Verdict
 from .protocol import PROTOCOL_VERSION
 from .runner import RunResult
@@ -196,7 +197,7 @@ def print_summary(run: RunResult, console: Console, *, show_passed: bool = False
         table = Table(title="cases", show_lines=False)
         for col in ("case", "verdict", "rules", "what happened"):
             table.add_column(col, overflow="fold")
-        for r in sorted(attention, key=lambda r: (WORST_FIRST.index(r.verdict), r.case_id)):
+        for r in sorted(attention, key=lambda r: (WORST_FIRST.index(r.verdict), sort_key(r.case_id))):
             table.add_row(r.case_id, f"[{_STYLE[r.verdict]}]{r.verdict.value}[/]", ", ".join(r.violated or r.rules), r.message or r.description)
         console.print(table)
     by_family: dict[str, dict[Verdict, int]] = defaultdict(lambda: defaultdict(int))

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from .adapter import Iut, IutFailure
+from .caseids import is_case_id
 from .model import Case, Exchange, Result, Step, Verdict
 
 __all__ = ["RunResult", "compare", "run_cases", "select_cases"]
@@ -27,9 +28,10 @@ DEFAULT_CASE_TIMEOUT = 30.0
 
 def select_cases(cases: Sequence[Case], patterns: Iterable[str]) -> list[Case]:
     """Cases selected by any pattern: a glob on the case ID or family
-    (``RPL-*``), a family name, a rule ID (every case that checks it), or a
-    substring of the ID; all cases when there are none.  A pattern starting
-    with ``not `` excludes."""
+    (``RPL-*``), a family name, a rule ID (every case that checks it), a
+    whole case ID (that case only: ``PKI-001-a`` is not ``PKI-001-aa``,
+    IUT-021), or a substring of the ID; all cases when there are none.  A
+    pattern starting with ``not `` excludes."""
     pats = [p.strip() for p in patterns if p.strip()]
     include = [p for p in pats if not p.startswith("not ")]
     exclude = [p[4:].strip() for p in pats if p.startswith("not ")]
@@ -37,6 +39,8 @@ def select_cases(cases: Sequence[Case], patterns: Iterable[str]) -> list[Case]:
     def matches(case: Case, pattern: str) -> bool:
         if any(ch in pattern for ch in "*?["):
             return fnmatch.fnmatchcase(case.id, pattern) or fnmatch.fnmatchcase(case.family, pattern)
+        if is_case_id(pattern):
+            return pattern == case.id
         return pattern == case.family or pattern in case.rules or pattern in case.id
 
     chosen = [c for c in cases if not include or any(matches(c, p) for p in include)]

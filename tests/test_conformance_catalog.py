@@ -20,11 +20,12 @@ def rx_answers(case_id: str, role: str = "test") -> list[dict]:
     return [s.expected for s in CASES[case_id].steps if s.op == "rx" and s.role == role]
 
 
+@pytest.mark.rule("IUT-021")
 def test_ids_follow_the_spec_and_name_their_first_rule():
     rules = load_rules()
     assert len(CASES) == len(catalog()) >= 120
     for case in CASES.values():
-        m = re.fullmatch(r"([A-Z]{2,4}-\d{3})-([a-z])", case.id)
+        m = re.fullmatch(r"([A-Z]{2,4}-\d{3})-([a-z]+)", case.id)
         assert m, case.id
         assert m.group(1) == case.rules[0], f"{case.id} does not name its first rule {case.rules[0]}"
         for rid in case.rules:

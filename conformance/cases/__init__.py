@@ -16,6 +16,7 @@ from dataclasses import replace
 from functools import cache
 from typing import Any
 
+from ..caseids import check_case_ids
 from ..model import Case, Step
 from .env import IUT_ID, PEER2, _pem, environment
 from .congestion import CONGESTION_CHECKS, congestion_family
@@ -44,6 +45,7 @@ from .mut_station import MUT_STATION_CHECKS, mut_station_family  # noqa: E402
 
 FAMILIES["mut-station"] = mut_station_family  # issue 15: the station's mutation survivors
 TX_CHECKS.update(MUT_STATION_CHECKS)
+from . import waiting  # noqa: F401,E402  (registers the "waiting" family: issue 15's survivors that waited on a case)
 
 __all__ = ["FAMILIES", "catalog", "configure_for", "configure_for_receiver", "coverage", "oracle_answers", "tx_checker"]
 
@@ -130,6 +132,9 @@ def _catalog() -> tuple[Case, ...]:
                 raise RuntimeError(f"duplicate case ID {case.id}")
             seen.add(case.id)
             cases.append(case.with_steps(oracle_answers(case)))
+    problems = check_case_ids(c.id for c in cases)  # well formed, in the scheme's order [IUT-021]
+    if problems:
+        raise RuntimeError("case IDs: " + "; ".join(problems))
     return tuple(cases)
 
 

@@ -1,9 +1,12 @@
 """The case builders, one function per family.
 
-A case ID is ``<RULE>-<letter>``: the spec rule the case is mainly about
-(its first rule, so IDs follow the spec's sections) and a letter for each
-case of that rule, in the order written here.  IDs are stable: a new case of
-a rule takes the next free letter; a withdrawn case's ID is not reused.
+A case ID is ``<RULE>-<suffix>``: the spec rule the case is mainly about
+(its first rule, so IDs follow the spec's sections) and letters numbering
+that rule's cases, in the order written here: ``a`` to ``z``, then ``aa``,
+``ab``, ... (bijective base 26, spec/iut-protocol.md IUT-021,
+:mod:`conformance.caseids`).  IDs are stable: a new case of a rule takes the
+next free suffix (:class:`conformance.caseids.CaseIds`); a withdrawn case's
+ID is not reused.
 
 Builders write traces only -- frames, times, the steps' roles.  The expected
 answers come from running each trace through the reference oracle
@@ -18,6 +21,7 @@ from typing import Any
 
 from v2vproto import codec
 
+from ..caseids import case_id
 from ..model import Case, Step
 from ..protocol import b64encode
 from .env import (
@@ -750,7 +754,7 @@ def scenario_traces() -> list[tuple[str, str, float, int, list[tuple[int, bytes,
         receiver = frames[0][0]
         pki, _rogue = build_trace_pki(cfg, Scenario(cfg.scenario).operators)
         env = receiver_environment(pki, receiver, frames[0][1])
-        cid = f"TRC-042-{chr(ord('a') + i)}"
+        cid = case_id("TRC-042", i + 1)
         out.append((cid, fault, density, n, [(rx64, frame, label) for rid, rx64, frame, label in frames if rid == receiver], env))
     return out
 

@@ -30,6 +30,7 @@ from v2vproto.security import Credential, _oer, issue_certificate
 from v2vproto.security.certificates import group_permissions
 from v2vproto.security.crypto import hashed_id8, private_key_from_seed, sign_1609
 
+from ..caseids import CaseIds
 from ..model import Case, Step
 from ..protocol import b64encode
 from .env import MS, OPERATOR, PEER2, SEED, T0, Environment, _t32, environment
@@ -39,7 +40,7 @@ __all__ = ["mut_security_family"]
 
 F = "mut-security"
 
-#: the first letter each rule's cases here take: the letters before are the
+#: the first ID each rule's cases here take: the letters before are the
 #: cases of the other families (canonical.py, families.py, pinning.py)
 _FIRST_FREE = {
     "SEC-001": "g", "SEC-002": "h", "SEC-003": "c", "SEC-004": "c", "SEC-005": "a", "SEC-006": "b",
@@ -54,18 +55,6 @@ UNSUPPORTED = "REJECT UNSUPPORTED_CONTENT_TYPE"
 OTHER_PSID = "REJECT UNAUTHORIZED_PSID"
 MISMATCH = "REJECT STATION_CERTIFICATE_MISMATCH"
 EXPIRED = "REJECT CERTIFICATE_EXPIRED"
-
-
-class _ids:
-    def __init__(self) -> None:
-        self.next = dict(_FIRST_FREE)
-
-    def __call__(self, rule: str) -> str:
-        letter = self.next.get(rule, "a")
-        if letter > "z":
-            raise RuntimeError(f"no case letter left for {rule}")
-        self.next[rule] = chr(ord(letter) + 1)
-        return f"{rule}-{letter}"
 
 
 # -- octets ------------------------------------------------------------------------
@@ -218,7 +207,7 @@ def bitmap_root(psid: int) -> Credential:
 
 def mut_security_family(env: Environment) -> Iterator[Case]:
     t = T0
-    ids = _ids()
+    ids = CaseIds(_FIRST_FREE)
     me = env.credentials[OPERATOR]
     aa = env.main.aa
     ticket = me.certificate

@@ -39,6 +39,7 @@ from v2vproto.codec import decode_pdu
 from v2vproto.security import parse_envelope
 from v2vproto.security.time import iso_to_time64
 
+from ..caseids import CaseIds
 from ..model import Case, Step
 from .env import IUT_ID, MS, OPERATOR, PEER, PEER2, S, T0, Environment
 from .families import RX_ALL, _own_state, flip, pre, query, rx, tick, trigger
@@ -108,6 +109,8 @@ def airtime(n: int) -> int:
 
 
 def mut_station_family(env: Environment) -> Iterator[Case]:
+    global _ID
+    _ID = CaseIds(default="m")  # each build numbers from m again
     yield from _scheduler_cases(env)
     yield from _hazard_cases(env)
     yield from _station_cases(env)
@@ -115,17 +118,7 @@ def mut_station_family(env: Environment) -> Iterator[Case]:
     yield from _replay_cases(env)
 
 
-class _ids:
-    def __init__(self) -> None:
-        self.next: dict[str, str] = {}
-
-    def __call__(self, rule: str) -> str:
-        letter = self.next.get(rule, "m")
-        self.next[rule] = chr(ord(letter) + 1)
-        return f"{rule}-{letter}"
-
-
-_ID = _ids()
+_ID = CaseIds(default="m")
 F = "mut-station"
 
 

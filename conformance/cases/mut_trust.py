@@ -35,6 +35,7 @@ from v2vproto.security.certificates import Certificate, group_permissions
 from v2vproto.security.crypto import private_key_from_seed
 from v2vproto.security.ssp import ALL_FUNCTIONS, BASIC_FUNCTIONS
 
+from ..caseids import CaseIds
 from ..model import Case, Step
 from ..protocol import b64encode
 from .env import IUT_ID, MS, OPERATOR, PEER, S, SEED, T0, Environment, _pem
@@ -193,27 +194,19 @@ def _written_ids() -> frozenset[str]:
     found: set[str] = set()
     for path in here.parent.glob("*.py"):
         if path != here:
-            found.update(re.findall(r"[\"']([A-Z]{2,4}-\d{3}-[a-z])[\"']", path.read_text(encoding="utf-8")))
+            found.update(re.findall(r"[\"']([A-Z]{2,4}-\d{3}-[a-z]+)[\"']", path.read_text(encoding="utf-8")))
     return frozenset(found)
 
 
-class _ids:
+#: rules whose last letters another module generates (mut_security: PKI-022 from o up)
+_START = {"PKI-022": "n"}
+
+
+def _ids() -> CaseIds:
     """``<RULE>-<letter>``: letters from ``z`` downwards, per rule, skipping
     the IDs another case module writes out (generated IDs elsewhere take the
     first free letters, ``a`` onwards)."""
-
-    #: rules whose last letters another module generates (mut_security: PKI-022 from o up)
-    START = {"PKI-022": "n"}
-
-    def __init__(self) -> None:
-        self.next: dict[str, str] = dict(self.START)
-
-    def __call__(self, rule: str) -> str:
-        letter = self.next.get(rule, "z")
-        while f"{rule}-{letter}" in _written_ids():
-            letter = chr(ord(letter) - 1)
-        self.next[rule] = chr(ord(letter) - 1)
-        return f"{rule}-{letter}"
+    return CaseIds(_START, default="z", downward=True, taken=_written_ids())
 
 
 def mut_trust_family(env: Environment) -> Iterator[Case]:

@@ -5,7 +5,8 @@ verdict on its own.
 
 Written as tables: each row is one case, and every step states its expected
 answer (``expect=``, :mod:`.expect`), which the oracle must give.  IDs take
-the next free letter of their rule (:func:`_ids`), in the order written.
+the next free ID of their rule (:class:`conformance.caseids.CaseIds`), in
+the order written.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 from typing import Any
 
+from ..caseids import CaseIds
 from ..model import Case, Step
 from .env import IUT_ID, MS, OPERATOR, PEER, PEER2, S, T0, Environment
 from .families import RX_ALL, query, rx, tick, trigger
@@ -21,7 +23,7 @@ __all__ = ["coverage_family", "pinning_family"]
 
 US = 1  # one microsecond, the finest instant a Time64 has
 
-#: the first letter each rule's cases here take (the letters before are the
+#: the first ID each rule's cases here take (the letters before are the
 #: cases of conformance/cases/families.py)
 _FIRST_FREE = {
     "RLV-001": "e", "RLV-002": "f", "RLV-003": "b", "RLV-004": "c", "RLV-005": "c",
@@ -32,18 +34,6 @@ _FIRST_FREE = {
 }
 
 
-class _ids:
-    """Case IDs: ``<RULE>-<letter>``, the next free letter of the rule."""
-
-    def __init__(self) -> None:
-        self.next: dict[str, str] = dict(_FIRST_FREE)
-
-    def __call__(self, rule: str) -> str:
-        letter = self.next.get(rule, "a")
-        self.next[rule] = chr(ord(letter) + 1)
-        return f"{rule}-{letter}"
-
-
 def _ms(us: int) -> str:
     return f"{us / 1000:.3f}".rstrip("0").rstrip(".") + " ms"
 
@@ -51,7 +41,7 @@ def _ms(us: int) -> str:
 def pinning_family(env: Environment) -> Iterator[Case]:
     F = "pinning"
     t = T0
-    ids = _ids()
+    ids = CaseIds(_FIRST_FREE)
     B = ("rx.beacon",)
     BQ = ("rx.beacon", "query.neighbors")
     D = ("rx.beacon", "degrade", "query.neighbors")
@@ -700,9 +690,8 @@ def _with_carried(env: Environment, sid: int, t: int, seq: int, cert_coer: bytes
 def coverage_family(env: Environment) -> Iterator[Case]:
     F = "coverage"
     t = T0
-    ids = _ids()
     BQ = ("rx.beacon", "query.neighbors")
-    ids.next.update({"ENC-001": "a", "ENC-006": "a", "GEN-001": "a", "PKI-001": "a", "PKI-002": "a", "SEC-012": "c", "SEC-013": "a", "SEC-014": "a", "TIM-003": "a"})
+    ids = CaseIds({**_FIRST_FREE, "ENC-001": "a", "ENC-006": "a", "GEN-001": "a", "PKI-001": "a", "PKI-002": "a", "SEC-012": "c", "SEC-013": "a", "SEC-014": "a", "TIM-003": "a"})
     B = ("rx.beacon",)
 
     def case(rule: str, rules: tuple[str, ...], description: str, steps: list[Step], requires: tuple[str, ...] = B) -> Case:
@@ -798,7 +787,7 @@ def coverage_family(env: Environment) -> Iterator[Case]:
     # length below 128 is not the canonical encoding (the case is SEC-002's:
     # the envelope does not parse)
     n = good[6]
-    ids.next["SEC-002"] = "g"  # a..f: families.py and canonical.py
+    ids.start_at("SEC-002", "g")  # a..f: families.py and canonical.py
     yield case(
         "SEC-002",
         ("SEC-001",),

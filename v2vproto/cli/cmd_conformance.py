@@ -31,8 +31,10 @@ answers (spec/iut-protocol.md).
   mutate mutation analysis: how many bugs planted in the reference the
          suite catches (needs pip install 'v2vproto[mutation]')
 
-Case IDs are <RULE>-<letter>, the rule being the one the case is mainly
-about (e.g. RPL-001-a); -k selects by ID, glob, family or rule ID.
+Case IDs are <RULE>-<letters>, the rule being the one the case is mainly
+about and the letters numbering its cases: a to z, then aa, ab, ... (e.g.
+RPL-001-a, PKI-001-aa); -k selects by ID (a whole ID selects that case
+only), glob, family or rule ID.
 """
 
 LIST_EPILOG = """\
