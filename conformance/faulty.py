@@ -573,6 +573,9 @@ def _faults() -> dict[str, Fault]:
         "beacons-never-adapted": ("CNG-002-m", "CNG-010-m", "CNG-020-m", "CNG-020-n", "CNG-020-o", "CNG-020-p"),
         "late-sends": ("CNG-012-m", "CNG-032-m", "CNG-032-n", "CNG-032-o", "CNG-033-m"),
     }
+    # the waiting family (cases/waiting.py): its replay cases' floor, its relays' second copy (HAZ-009)
+    for name, ids in {"no-replay-check": ("RPL-004-h", "RPL-004-i"), "accepts-stale-relays": ("HAZ-005-d", "PKI-001-aa", "HAZ-005-e")}.items():
+        caught[name] = caught.get(name, ()) + ids
     items = [dataclasses.replace(f, expected_failures=f.expected_failures + caught.get(f.name, ())) for f in items]
     return {f.name: f for f in items}
 
