@@ -151,3 +151,21 @@ def test_a_run_names_the_new_form_in_its_reports(tmp_path: Path):
     ids = [c["id"] for c in body["results"]]
     assert sorted(ids) == ["PKI-001-a", "PKI-001-aa"]
     assert all(c["verdict"] == "PASS" for c in body["results"])
+
+
+def test_the_summary_lists_cases_in_the_schemes_order():
+    import io
+
+    from rich.console import Console
+
+    from conformance.model import Result, Verdict
+    from conformance.report import print_summary
+    from conformance.runner import RunResult
+
+    run = RunResult("iut", {}, [], True)
+    for cid in ("PKI-001-aa", "PKI-001-b", "PKI-001-z", "PKI-001-ab"):
+        run.results.append(Result(cid, "f", ("PKI-001",), "d", Verdict.FAIL, "m"))
+    buf = io.StringIO()
+    print_summary(run, Console(file=buf, width=120, color_system=None))
+    text = buf.getvalue()
+    assert [text.index(c + " ") for c in ("PKI-001-b", "PKI-001-z", "PKI-001-aa", "PKI-001-ab")] == sorted(text.index(c + " ") for c in ("PKI-001-b", "PKI-001-z", "PKI-001-aa", "PKI-001-ab"))
