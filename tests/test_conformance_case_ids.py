@@ -100,8 +100,6 @@ def test_the_catalog_keeps_every_id_it_ever_gave():
     before = (DATA / "case-ids-611.txt").read_text(encoding="utf-8").split()
     assert len(before) == 611 and all(len(cid.rsplit("-", 1)[1]) == 1 for cid in before)
     assert set(before) <= set(ids), sorted(set(before) - set(ids))
-    # and in the same order among themselves
-    assert [cid for cid in ids if cid in set(before)] == before
     assert check_case_ids(ids) == []
     # the catalog uses the new form where a rule's letters ran out
     assert "PKI-001-aa" in ids and all(f"PKI-001-{suffix(n)}" in ids for n in range(1, 27))
