@@ -58,26 +58,42 @@ __all__ = [
     "EQUIVALENTS_FILE",
     "OPERATORS",
     "SCOPE",
+    "Exclusion",
     "Mutant",
     "MutationReport",
+    "ScopeError",
     "enumerate_mutants",
     "load_equivalents",
+    "reaching",
     "run_mutation",
+    "scope_problems",
 ]
 
-#: The modules whose decision code is mutated, with the functions (qualified
-#: names, globs; ``<module>`` for module and class bodies) left alone: what
-#: the IUT never runs on a conformance request (certificate issuing, PKI
-#: files, reprs), or what is not a decision.  ``station/verdict.py`` (the
-#: event and verdict record types) and ``station/__init__.py`` hold no
-#: decision and are not mutated.
+#: The modules whose decision code is mutated, with what is left alone (see
+#: :class:`Exclusion`: qualified names, globs, ``<module>`` for module and
+#: class bodies, optionally ``| TEXT`` for one argument of a module-level
+#: call): what the IUT never runs on a conformance request (certificate
+#: issuing, PKI files, reprs, APIs of the tools), or what is not a decision.
+#: An exclusion that leaves out nothing (a renamed function) is refused
+#: (:class:`ScopeError`).  Each unreached one was checked with the baseline
+#: trace of the whole catalog (``baseline``: no case's requests run a line of
+#: it) or, for values computed at import, by counting their reads over the
+#: catalog (none).  ``station/verdict.py`` (the event and verdict record
+#: types) and ``station/__init__.py`` hold no decision and are not mutated.
 SCOPE: dict[str, tuple[str, ...]] = {
     # station API that no adapter request reaches (the adapter protocol asks
-    # for verdicts, expiries, tables and frames, not these)
-    "v2vproto.station.station": ("ReferenceStation.authoritative", "ReferenceStation.memory", "ReferenceStation.next_timer"),
+    # for verdicts, expiries, tables and frames, not these): station_id (the
+    # IUT's identity is its configured certificate), transaction (the
+    # transactions query reads the whole table), and check_frame, which is
+    # `v2v verify`'s and `v2v decode --trust`'s (the adapter's rx runs receive())
+    "v2vproto.station.station": (
+        "ReferenceStation.authoritative", "ReferenceStation.memory", "ReferenceStation.next_timer",
+        "ReferenceStation.station_id", "ReferenceStation.transaction", "ReferenceStation.check_frame",
+    ),  # fmt: skip
     # the defaults are not the IUT's to use: every configure request carries
     # every parameter [IUT-012] (the runner's, from the unmutated defaults);
-    # what the IUT computes from them (__post_init__, max_age_us) is mutated
+    # what the IUT computes from them (__post_init__) is mutated, and
+    # max_age_us is the trace tools' (the station reads max_age_ms)
     "v2vproto.station.config": ("<module>", "StationConfig.max_age_us"),
     "v2vproto.station.degrade": (),
     "v2vproto.station.lifecycle": (),
@@ -88,19 +104,40 @@ SCOPE: dict[str, tuple[str, ...]] = {
     "v2vproto.station.transactions": ("TransactionInfo.authoritative",),
     # the ordered receive checks [RCV-020]: check_names/replace_check/
     # select_checks build the table (faulty IUTs, `v2v verify`), no request
-    # reaches them with a decision to make
-    "v2vproto.station.checks": ("check_names", "replace_check", "select_checks"),
+    # reaches them with a decision to make; a check's step number (the third
+    # argument of each Check in RECEIVE_CHECKS, the step of RCV-001 it belongs
+    # to) is read by nothing but replace_check: the pipeline runs the table
+    # in its tuple order
+    "v2vproto.station.checks": ("check_names", "replace_check", "select_checks", '<module> | Check("*", "*", [0-9]*'),
     "v2vproto.station.hazard": (),
-    "v2vproto.station.scheduler": (),
-    # describe() is for `v2v decode`; the certificate memo is a parse cache
-    "v2vproto.security.envelope": ("*.describe", "_remember_certificate"),
+    # next_transmission (with _earliest_fit) and next_beacon say when the
+    # scheduler next has work, for a radio loop around the reference; the
+    # transmit action asks what goes on air at the request's time [IUT-017],
+    # [CNG-030], so no request reaches them
+    "v2vproto.station.scheduler": ("SendScheduler.next_beacon", "SendScheduler.next_transmission", "SendScheduler._earliest_fit"),
+    # describe() is for `v2v decode`
+    "v2vproto.security.envelope": ("*.describe",),
     # the strict canonical COER reader of envelopes and certificates [SEC-001]
     "v2vproto.security._coer": (),
-    "v2vproto.security.certificates": ("issue_certificate", "group_permissions", "*.to_json", "*.summary", "*.describe"),
-    # verify_frame is `v2v verify`'s (the station authenticates in its own pipeline)
-    "v2vproto.security.trust": ("TrustStore.from_directory", "TrustStore.from_pki", "*load*", "TrustStore.verify_frame"),
+    # issue_certificate and group_permissions (and their defaults) issue: the
+    # IUT never does; describe() is for the tools; valid_at is the tools' (the
+    # validity check compares the period itself [TRU-003]); the lazy key's
+    # __getattr__ serves the key's other methods (public_bytes, ...), which
+    # only the tools call; repr() of a Certificate or Credential is in no answer
+    "v2vproto.security.certificates": (
+        "issue_certificate", "group_permissions", "*.describe", "Certificate.valid_at", "LazyPublicKey.__getattr__",
+        "<module> | *field(repr=False",
+    ),  # fmt: skip
+    # verify_frame and the station it builds (_verifier) are `v2v verify`'s
+    # (the station authenticates in its own pipeline); from_pki_dir loads a
+    # `v2v pki init` directory for the tools (the IUT's store is built from
+    # the configure request); len() of the store no request reads; repr() of
+    # a ChainResult is in no answer
+    "v2vproto.security.trust": ("TrustStore.from_pki_dir", "TrustStore.verify_frame", "_verifier", "TrustStore.__len__", "<module> | *repr=False"),
     "v2vproto.security.ssp": ("make_ssp", "make_ssp_range"),
-    "conformance.iut": ("serve_stdio", "serve_tcp", "_serve", "ReferenceIut.op_hello"),
+    # config_parameters builds the runner's configure requests, in the
+    # runner, never the IUT's answer; the serving loops are around the IUT
+    "conformance.iut": ("serve_stdio", "serve_tcp", "_serve", "ReferenceIut.op_hello", "config_parameters"),
 }
 
 #: Modules that may be shadowed (they import a mutated module, directly or
@@ -260,6 +297,19 @@ class _FunctionMap:
             return "<module>", True
         return best[2], False
 
+    def signature_of(self, line: int) -> str | None:
+        """The innermost function whose signature (``def`` line to the line
+        before its body: the parameters' defaults) holds ``line``, if any."""
+        best: tuple[int, int, str, int] | None = None
+        for span in self.spans:
+            if span[3] <= line < span[0] and (best is None or span[3] >= best[3]):
+                best = span
+        return None if best is None else best[2]
+
+    def names(self) -> set[str]:
+        """Every function's qualified name, and ``<module>``."""
+        return {span[2] for span in self.spans} | {"<module>"}
+
     def function_text(self, name: str) -> str:
         for start, end, qual, def_line in self.spans:
             if qual == name:
@@ -350,14 +400,69 @@ def _statement_starts(module: str) -> dict[int, int]:
     return starts
 
 
-def enumerate_mutants(modules: Sequence[str] | None = None, operators: Sequence[str] = OPERATORS) -> list[Mutant]:
+class ScopeError(ValueError):
+    """A :data:`SCOPE` exclusion that leaves out nothing: it names no function
+    of its module (a renamed or deleted one), or its text matches no mutant."""
+
+
+@dataclass(frozen=True)
+class Exclusion:
+    """One :data:`SCOPE` exclusion.  ``"GLOB"`` leaves out every mutant in a
+    function whose qualified name matches, and in that function's signature
+    (its parameters' defaults, which only a call uses).  ``"GLOB | TEXT"``
+    leaves out only the mutants there whose line, up to the end of the
+    mutated text and stripped, matches the glob ``TEXT``: one argument of a
+    module-level call (``Check(..., 5, ...)``, ``field(repr=False)``)."""
+
+    function: str
+    text: str | None = None
+
+    @classmethod
+    def parse(cls, raw: str) -> Exclusion:
+        function, sep, text = raw.partition(" | ")
+        return cls(function.strip(), text.strip() if sep else None)
+
+    def __str__(self) -> str:
+        return self.function if self.text is None else f"{self.function} | {self.text}"
+
+    def names_function_of(self, fmap: _FunctionMap) -> bool:
+        return any(fnmatch.fnmatchcase(name, self.function) for name in fmap.names())
+
+    def matches(self, owners: Sequence[str], upto: str) -> bool:
+        return any(fnmatch.fnmatchcase(o, self.function) for o in owners) and (self.text is None or fnmatch.fnmatchcase(upto, self.text))
+
+
+def _exclusions(module: str) -> tuple[Exclusion, ...]:
+    return tuple(Exclusion.parse(raw) for raw in SCOPE.get(module, ()))
+
+
+def scope_problems(modules: Sequence[str] | None = None, operators: Sequence[str] = OPERATORS) -> list[str]:
+    """Every :data:`SCOPE` exclusion of ``modules`` (default: all) that leaves
+    out nothing, as a sentence each (empty when every one is live)."""
+    problems: list[str] = []
+    enumerate_mutants(modules, operators, problems=problems)
+    return problems
+
+
+def enumerate_mutants(
+    modules: Sequence[str] | None = None,
+    operators: Sequence[str] = OPERATORS,
+    *,
+    problems: list[str] | None = None,
+    exclude: bool = True,
+) -> list[Mutant]:
     """Every mutant of ``modules`` (default: :data:`SCOPE`) by ``operators``,
-    in a stable order (by file, then operator, then occurrence)."""
+    in a stable order (by file, then operator, then occurrence), without
+    those :data:`SCOPE` leaves out (all of them with ``exclude=False``).  A
+    :data:`SCOPE` exclusion that leaves out nothing is a :class:`ScopeError`
+    (or, with ``problems`` given, appended to it)."""
     cr = _cosmic_ray()
     ops = {name: cr.plugins.get_operator(name)() for name in operators}
     out: list[Mutant] = []
+    dead: list[str] = []
     for module in modules or SCOPE:
-        excluded = SCOPE.get(module, ())
+        excluded = _exclusions(module) if exclude else ()
+        used: set[Exclusion] = set()
         source = _source(module)
         path = _display_path(_module_path(module))
         fmap = _FunctionMap.build(source)
@@ -380,10 +485,23 @@ def enumerate_mutants(modules: Sequence[str] | None = None, operators: Sequence[
                 if _in_spans((start[0], start[1]), strings):
                     continue
                 function, import_time = fmap.function_at(line)
-                if any(fnmatch.fnmatchcase(function, pat) for pat in excluded):
+                owners = (function, fmap.signature_of(line) or function)
+                upto = (text[: end[1]] if end[0] == line else text).strip()
+                hit = next((x for x in excluded if x.matches(owners, upto)), None)
+                if hit is not None:
+                    used.add(hit)
                     continue
                 rules = tuple(dict.fromkeys(_RULE_RE.findall(text))) or tuple(dict.fromkeys(_RULE_RE.findall(fmap.function_text(function))))
                 out.append(Mutant(module, path, name, occ, nth, line, end[0], start[1], function, text.strip(), rules, import_time))
+        for x in excluded:
+            if not x.names_function_of(fmap):
+                dead.append(f"SCOPE[{module!r}]: the exclusion {str(x)!r} names no function of {path}")
+            elif x.text is not None and x not in used and tuple(operators) == OPERATORS:
+                dead.append(f"SCOPE[{module!r}]: the exclusion {str(x)!r} matches no mutant of {path}")
+    if problems is not None:
+        problems.extend(dead)
+    elif dead:
+        raise ScopeError("; ".join(dead))
     return out
 
 
@@ -784,14 +902,22 @@ def run_mutation(
     modules = list(modules or SCOPE)
     for m in modules:
         __import__(m)
-    mutants = enumerate_mutants(modules, operators)
+    every = enumerate_mutants(modules, operators)
+    mutants = every
     if only:
         mutants = [m for m in mutants if any(fnmatch.fnmatchcase(m.ident, p) or m.ident.startswith(p) for p in only)]
     total = len(mutants)
     equivalents = load_equivalents(equivalents_path)
-    full_scope = set(modules) == set(SCOPE) and tuple(operators) == OPERATORS and not only
-    every = enumerate_mutants(modules, operators) if full_scope else []
-    stale = [dataclasses.asdict(e) for k, e in equivalents.items() if full_scope and not any(_matches(e, m) for m in every)]
+    # an entry naming no mutant is stale: checked over the whole scope, or
+    # (a --file run) over the entries of the files run
+    full_scope = set(modules) == set(SCOPE)
+    files = {_display_path(_module_path(m)) for m in modules}
+    judged = tuple(operators) == OPERATORS and not only
+    stale = [
+        dataclasses.asdict(e)
+        for e in equivalents.values()
+        if judged and (full_scope or e.file in files) and not any(_matches(e, m) for m in every)
+    ]
     if sample is not None and sample < len(mutants):
         mutants = sorted(random.Random(seed).sample(mutants, sample), key=lambda m: (m.path, m.line, m.operator, m.occurrence))
     # 2. which case reaches which line of the reference
@@ -815,18 +941,24 @@ def run_mutation(
     return report
 
 
+def reaching(mutant: Mutant, cases: Sequence[Case], hits: dict[str, dict[str, set[int]]]) -> list[Case]:
+    """The cases of ``cases`` that reach ``mutant`` on the reference, from the
+    :func:`baseline` trace ``hits``: those that run its line (or an earlier
+    line of its statement), every case for a line run at import."""
+    if mutant.import_time:
+        return list(cases)
+    lines = set(range(mutant.line, mutant.end_line + 1))
+    lines.update(range(_statement_starts(mutant.module).get(mutant.line, mutant.line), mutant.line))
+    return [c for c in cases if hits[c.id].get(mutant.module, set()) & lines]
+
+
 def _run_mutant(mutant: Mutant, by_speed: Sequence[Case], hits: dict[str, dict[str, set[int]]], timeout: float) -> MutantResult:
     original = _source(mutant.module)
     source = _mutated_source(original, mutant.operator, mutant.occurrence)
     if source is None:
         return MutantResult(mutant, "survived", detail="cosmic-ray made no mutation at this occurrence")
     new_line = mutated_line(mutant, source)
-    lines = set(range(mutant.line, mutant.end_line + 1))
-    lines.update(range(_statement_starts(mutant.module).get(mutant.line, mutant.line), mutant.line))
-    if mutant.import_time:
-        reach = list(by_speed)
-    else:
-        reach = [c for c in by_speed if hits[c.id].get(mutant.module, set()) & lines]
+    reach = reaching(mutant, by_speed, hits)
     if not reach:
         # a function a module-level statement calls (a default config's
         # __post_init__) runs at import, before any case is traced: a mutant

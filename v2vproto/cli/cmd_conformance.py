@@ -474,7 +474,7 @@ def run_mutate(args: argparse.Namespace) -> int:
                     err.print(escape(f"{i}/{n} {r.status} {r.mutant.ident} {r.killed_by or ''} {r.seconds:.2f} s"), highlight=False)
 
             report = mutation.run_mutation(modules=modules, sample=args.sample, seed=args.seed, case_patterns=args.select, only=args.mutant, on_result=on_result)
-    except mutation.MutationToolMissing as exc:
+    except (mutation.MutationToolMissing, mutation.ScopeError) as exc:
         raise CliError(str(exc)) from None
     console = err if args.json_file == "-" else out
     for title, rows in (("by file", report.by_file()), ("by rule", report.by_rule())):
