@@ -24,6 +24,7 @@ from .families import FAMILIES
 from . import canonical  # noqa: F401,E402  (registers the "canonical" family)
 from . import mut_security  # noqa: F401,E402  (registers the "mut-security" family)
 from . import truncation  # noqa: F401,E402  (registers the "truncation" family)
+from . import mut_scope  # noqa: F401,E402  (registers the "mut-scope" family)
 from .txchecks import TX_CHECKS, check_trigger
 
 FAMILIES["congestion"] = congestion_family  # spec/congestion.md
