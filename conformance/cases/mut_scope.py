@@ -11,13 +11,21 @@ one or two octets late) was never cut there.  These cases carry tickets
 with a 200-octet name (``81 c8``), a 200-octet opaque SSP (``81 c8``) and a
 300-octet opaque SSP (``82 01 2c``), and a CA certificate with a 200-octet
 name second in the list, and cut each frame after every octet from the
-determinant's first octet to the first octet of the value.
+determinant's first octet to the first octet of the value.  Two more cut a
+ticket around a two-octet minChainLength (``02 00 80``) and after each octet
+of a ticket holding what the beacons' tickets do not (LinkageData, a
+PsidGroupPermissions with a bitmap range, an eeType and two two-octet
+integers, an encryption key), and one writes a SEQUENCE OF quantity with no
+octets (``00``, where the empty list is ``01 00``).
 
-Every expectation is written from SEC-002: a frame that ends after the
-count of the signer's certificate list and before the last octet of the
+Every expectation of a cut is written from SEC-002: a frame that ends after
+the count of the signer's certificate list and before the last octet of the
 certificates it announces is INVALID_CERTIFICATE.  Each whole frame is sent
-last, with the answer its certificates earn (PKI-003 and TRU-006 for the
-named ticket; PKI-010 for an opaque SSP under a CA that allows any SSP).
+last, with the answer its certificates earn (PKI-003 and TRU-006 for a
+ticket named or linked, not bound to the sender's station ID; PKI-010 for an
+opaque SSP under a CA that allows any SSP).  The quantity ``00`` is not a
+canonical quantity (PKI-004: INVALID_CERTIFICATE); ``01 00`` is an empty
+list that grants no PSID (SEC-032: UNAUTHORIZED_PSID).
 """
 
 from __future__ import annotations
@@ -111,5 +119,37 @@ def mut_scope_family(env: Environment) -> Iterator[Case]:
     yield cut("PKI-005-s", "a carried ticket whose certRequestPermissions' minChainLength is 128 (02 00 80), the frame cut around that integer",
               frame, at, b"\x02\x00\x80", ACCEPT, first=0, what="integer", rules=("PKI-005", "SEC-002", "PKI-001"))  # fmt: skip
 
+    # a ticket holding what the beacons' tickets do not (a LinkageData and a
+    # PsidGroupPermissions preamble, a PsidSspRange with a bitmapSspRange open
+    # type, two two-octet integers, an eeType, an encryption key's point), cut
+    # after each octet from its first to its last but one [SEC-002], [PKI-001]
+    group = {
+        "subjectPermissions": ("explicit", [{"psid": 0x20, "sspRange": ("bitmapSspRange", {"sspValue": b"\x01", "sspBitmask": b"\xff"})}]),
+        "minChainLength": 128, "chainLengthRange": -129, "eeType": (b"\xc0", 8),
+    }  # fmt: skip
+    link = {"iCert": 7, "linkage-value": bytes(9), "group-linkage-value": {"jValue": bytes(4), "value": bytes(9)}}
+    key = {"supportedSymmAlg": "aes128Ccm", "publicKey": ("eciesNistP256", ("compressed-y-0", ticket.value["toBeSigned"]["verifyKeyIndicator"][1][1][1]))}
+    rich = reissue(tbs_of(ticket, id=("linkageData", link), certRequestPermissions=[group], encryptionKey=key), env.main.aa)
+    frame = carried([rich])
+    start = frame.index(rich)
+    steps: list[Step] = [rx(frame[:end], t, f"the frame cut after {end} of its {len(frame)} octets, {end - start} of the ticket's {len(rich)}", expect=BAD_CERT) for end in range(start, start + len(rich))]
+    steps.append(rx(frame, t, "the whole frame: its id is linkageData, not the sender's binaryId [PKI-003]", expect=MISMATCH))
+    yield Case("PKI-005-t", F, ("PKI-005", "SEC-002", "PKI-001"),
+               "a carried ticket with LinkageData, certRequestPermissions (a bitmap range, minChainLength 128, chainLengthRange -129, eeType) and an "
+               f"encryption key, the frame cut after each octet of the ticket: INVALID_CERTIFICATE at each cut; whole, {MISMATCH}",
+               tuple(steps), ("rx.beacon",))  # fmt: skip
+
+    # a SEQUENCE OF quantity written with no octets (00, where the empty list
+    # is 01 00): not a quantity, so not an empty list [PKI-004]
+    empty = tbs_of(ticket, appPermissions=[])
+    ap = 1 + 6 + 3 + 2 + 4 + 3  # the appPermissions quantity: preamble, binaryId, cracaId, crlSeries, validityPeriod
+    assert empty[1:3] == b"\x82\x04" and empty[ap : ap + 3] == b"\x01\x00\x80"
+    steps = [
+        rx(carried([reissue(empty[:ap] + b"\x00" + empty[ap + 2 :], env.main.aa)]), t, "its appPermissions quantity written 00 (no octets)", expect=BAD_CERT),
+        rx(carried([reissue(empty, env.main.aa)]), t, "its appPermissions quantity 01 00 (an empty list): it grants no PSID [SEC-032]", expect="REJECT UNAUTHORIZED_PSID"),
+    ]
+    yield Case("PKI-005-u", F, ("PKI-005", "PKI-004", "SEC-032"),
+               "a carried ticket whose appPermissions quantity is 00, then the same ticket with 01 00: INVALID_CERTIFICATE, then UNAUTHORIZED_PSID",
+               tuple(steps), ("rx.beacon",))  # fmt: skip
 
 FAMILIES[F] = mut_scope_family
