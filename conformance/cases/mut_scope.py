@@ -152,4 +152,51 @@ def mut_scope_family(env: Environment) -> Iterator[Case]:
                "a carried ticket whose appPermissions quantity is 00, then the same ticket with 01 00: INVALID_CERTIFICATE, then UNAUTHORIZED_PSID",
                tuple(steps), ("rx.beacon",))  # fmt: skip
 
+    # a length written 80 (the long form with no octets) and a quantity of
+    # 256 (02 01 00), each with the frame cut right after it and one octet
+    # later, then whole: INVALID_CERTIFICATE each (SEC-002 for the cuts;
+    # PKI-004 for 80, not a length in the fewest octets; PKI-005 for 256
+    # elements, refused when the count is read)
+    named = tbs_of(ticket, id=("name", "n" * 4))
+    assert named[1:3] == b"\x81\x04"
+    bad_length = carried([reissue(named[:2] + b"\x80" + named[3:], env.main.aa)])
+    at = bad_length.index(b"\x81\x80nnnn") + 1
+    many = carried([reissue(empty[:ap] + b"\x02\x01\x00" + empty[ap + 2 :], env.main.aa)])
+    aq = many.index(b"\x02\x01\x00\x80")
+    steps = [
+        rx(bad_length[: at + 1], t, "a ticket's name length written 80, the frame cut right after it", expect=BAD_CERT),
+        rx(bad_length[: at + 2], t, "the same, cut one octet later", expect=BAD_CERT),
+        rx(bad_length, t, "the same whole: 80 is not a length in the fewest octets [PKI-004]", expect=BAD_CERT),
+        rx(many[: aq + 1], t, "a ticket's appPermissions quantity 02 01 00 (256), the frame cut after its length octet 02", expect=BAD_CERT),
+        rx(many[: aq + 2], t, "the same, cut after 02 01", expect=BAD_CERT),
+        rx(many, t, "the same whole: 256 elements, more than a certificate may hold [PKI-005]", expect=BAD_CERT),
+    ]
+    yield Case("PKI-005-v", F, ("PKI-005", "PKI-004", "SEC-002"),
+               "a carried ticket whose name length is 80, then one whose appPermissions quantity is 02 01 00, each cut right after that octet, "
+               "one octet later and whole: INVALID_CERTIFICATE each", tuple(steps), ("rx.beacon",))  # fmt: skip
+
+    # a self-signed certificate (issuer self, 81 00) third in the list, the
+    # frame cut after each octet of its fixed head 80 03 00 81 00 [SEC-002]
+    rc = env.main.root.certificate.coer
+    assert rc[:5] == b"\x80\x03\x00\x81\x00"
+    three = carried([ticket.coer, env.main.aa.certificate.coer, rc])
+    rs = three.index(rc)
+    steps = [rx(three[:end], t, f"the frame cut after {end - rs} of the root's {len(rc)} octets", expect=BAD_CERT) for end in range(rs, rs + 6)]
+    yield Case("SEC-021-m", F, ("SEC-021", "SEC-002", "PKI-001"),
+               "a carried ticket, its CA and the root (issuer self), the frame cut after each octet of the root's head: INVALID_CERTIFICATE each",
+               tuple(steps), ("rx.beacon",))  # fmt: skip
+
+
+    # the signer's certificate count in two octets (02 01 00 would be 256),
+    # the frame cut after each octet of it: the frame ends before the count
+    # does, INVALID_INPUT [SEC-002]
+    whole = carried([ticket.coer])
+    sc = whole.index(b"\x81\x01\x01" + ticket.coer)
+    two = whole[: sc + 1] + b"\x02\x01\x00"
+    steps = [rx(two[:end], t, f"the frame cut after {end - sc - 1} of the count 02 01 00", expect="REJECT INVALID_INPUT") for end in (sc + 2, sc + 3)]
+    yield Case("SEC-021-n", F, ("SEC-021", "SEC-002"),
+               "a certificate signer whose count is written in two octets (02 01 00), the frame cut after 02 and after 02 01: INVALID_INPUT each",
+               tuple(steps), ("rx.beacon",))  # fmt: skip
+
+
 FAMILIES[F] = mut_scope_family
