@@ -341,6 +341,22 @@ def _in_spans(pos: tuple[int, int], spans: list[tuple[tuple[int, int], tuple[int
     return any(a <= pos < b for a, b in spans)
 
 
+def _product_spans(source: str) -> list[tuple[tuple[int, int], tuple[int, int]]]:
+    """Where the ``*`` of each multiplication can be: between the operands of
+    a ``BinOp`` (or ``AugAssign``) whose operator is ``Mult``.  parso calls
+    every ``*`` an operator, so cosmic-ray would also make a keyword-only
+    marker, ``*args`` or an unpacking ``//``: source that does not compile,
+    no bug anyone ships."""
+    spans = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.BinOp) and isinstance(node.op, ast.Mult):
+            left, right = node.left, node.right
+            spans.append(((left.end_lineno or left.lineno, left.end_col_offset or 0), (right.lineno, right.col_offset)))
+        elif isinstance(node, ast.AugAssign) and isinstance(node.op, ast.Mult):
+            spans.append(((node.target.end_lineno or node.lineno, node.target.end_col_offset or 0), (node.value.lineno, node.value.col_offset)))
+    return spans
+
+
 def _annotation_and_all_lines(source: str) -> set[int]:
     """Lines of ``__all__`` and of annotations (no behaviour to mutate)."""
     lines: set[int] = set()
@@ -469,6 +485,7 @@ def enumerate_mutants(
         skip = _docstring_lines(source) | _annotation_and_all_lines(source)
         lines = source.splitlines()
         strings = _string_spans(source)
+        products = _product_spans(source)
         for name, positions in _positions(source, ops).items():
             # nth counts the operator's positions on lines of the same text in
             # the same function: stable under unrelated edits, unique per mutant
@@ -484,6 +501,8 @@ def enumerate_mutants(
                 # parso columns count characters, ast's UTF-8 octets: equal on ASCII lines
                 if _in_spans((start[0], start[1]), strings):
                     continue
+                if name == "core/ReplaceBinaryOperator_Mul_FloorDiv" and not _in_spans((start[0], start[1]), products):
+                    continue  # a * that is no multiplication: its mutant would not compile
                 function, import_time = fmap.function_at(line)
                 owners = (function, fmap.signature_of(line) or function)
                 upto = (text[: end[1]] if end[0] == line else text).strip()

@@ -192,3 +192,15 @@ def test_what_scope_leaves_out_no_request_runs(monkeypatch):
     assert len(by_function) >= 30
     run = {key for key, lines in by_function.items() if any(hits[c.id].get(key[0], set()) & lines for c in cases)}
     assert run == set()
+
+
+def test_a_star_that_is_no_multiplication_makes_no_mutant():
+    """parso calls a keyword-only marker's ``*`` an operator, and cosmic-ray
+    would make it ``//``: source that does not compile, counted killed at
+    import.  Only real multiplications are mutated, and each compiles."""
+    stars = [m for m in mutation.enumerate_mutants() if m.operator == "core/ReplaceBinaryOperator_Mul_FloorDiv"]
+    assert stars
+    for m in stars:
+        compile(mutation._mutated_source(mutation._source(m.module), m.operator, m.occurrence), m.path, "exec")
+    trust = mutation.enumerate_mutants(["v2vproto.security.trust"])
+    assert not [m for m in trust if m.operator == "core/ReplaceBinaryOperator_Mul_FloorDiv" and m.original == "*,"]
