@@ -105,10 +105,18 @@ class ReferenceIut:
         return ReferenceStation(config, trust, credential)
 
     def make_scheduler(self) -> Any:
-        """The send scheduler of ``tx.congestion`` (spec/congestion.md)."""
+        """The send scheduler of ``tx.congestion`` (spec/congestion.md), made
+        after the station: its beacon floor is the station's TX-001 interval [CNG-020]."""
         from v2vproto.station import SendScheduler
 
-        return SendScheduler()
+        return SendScheduler(self.congestion_config())
+
+    def congestion_config(self) -> Any:
+        """The scheduler's configuration: the defaults, with the configured
+        station's ``beacon_min_interval_ms`` as the beacon floor [CNG-020]."""
+        from v2vproto.station.scheduler import congestion_config_for
+
+        return congestion_config_for(self._need_station().config)
 
     # -- the protocol ----------------------------------------------------------
     def handle(self, request: dict[str, Any]) -> dict[str, Any]:

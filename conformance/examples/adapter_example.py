@@ -90,8 +90,10 @@ class Adapter:
             raise Refused("BAD_REQUEST", f"configure.parameters: {exc}") from None
         self.station = ReferenceStation(config, trust, Credential(cert, key))  # type: ignore[arg-type]
         from v2vproto.station import SendScheduler
+        from v2vproto.station.scheduler import congestion_config_for
 
-        self.scheduler = SendScheduler()  # the send queue of tx.congestion (spec/congestion.md)
+        # the send queue of tx.congestion (spec/congestion.md); its beacon floor is TX-001's [CNG-020]
+        self.scheduler = SendScheduler(congestion_config_for(config))
 
     def need(self) -> Any:
         if self.station is None:

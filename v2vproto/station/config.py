@@ -111,6 +111,10 @@ class StationConfig:
         for name in ("replay_per_sender", "max_senders", "max_transactions", "max_neighbors", "beacon_validity_ms"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1")
+        # TX-001: 10 Hz always allowed on an idle channel (at most 100 ms), and
+        # never two beacons at one instant (SEQ-003 would make the second useless)
+        if not 1 <= self.beacon_min_interval_ms <= 100:
+            raise ValueError("beacon_min_interval_ms must be within 1..100 [TX-001]")
         # RPL-003: a frame that still passes relevance must still be remembered.
         if self.replay_window_ms < max(self.max_age_beacon_ms, self.max_age_coordination_ms):
             raise ValueError("replay_window_ms must be at least the largest maximum age [RPL-003]")

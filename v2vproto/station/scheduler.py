@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import bisect
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from ..codec import DecodeError, decode_pdu
@@ -44,6 +44,7 @@ __all__ = [
     "airtime_us",
     "beacon_min_interval_ms",
     "cbr_range",
+    "congestion_config_for",
     "cr_limit",
     "frame_priority",
     "message_priority",
@@ -147,7 +148,8 @@ class CongestionConfig:
     cbr_default: float = 0.0
     #: the slowest beacon interval the adaptation may reach [CNG-021]
     beacon_max_interval_ms: int = 600
-    #: TX-001's minimum interval, the adaptation's floor [CNG-020]
+    #: TX-001's minimum interval, the adaptation's floor [CNG-020]: the
+    #: station's configured ``beacon_min_interval_ms`` (:func:`congestion_config_for`)
     beacon_floor_ms: int = 50
     #: a frame goes on air no later than this after its generation [CNG-032]
     max_queue_delay_ms: int = 100
@@ -158,6 +160,8 @@ class CongestionConfig:
         for name in ("cr_window_ms", "cbr_max_age_ms", "beacon_max_interval_ms", "beacon_floor_ms", "max_queue_delay_ms", "max_queued"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1")
+        if self.beacon_floor_ms > 100:  # TX-001: an idle channel always allows 10 Hz
+            raise ValueError("beacon_floor_ms must be within 1..100 [TX-001]")
         if not 0.0 <= self.cbr_default <= 1.0:
             raise ValueError("cbr_default must be within 0..1")
         if not 100 <= self.beacon_max_interval_ms <= 1000:
@@ -166,6 +170,13 @@ class CongestionConfig:
 
 
 DEFAULT_CONGESTION = CongestionConfig()
+
+
+def congestion_config_for(station_config: Any, base: CongestionConfig = DEFAULT_CONGESTION) -> CongestionConfig:
+    """``base`` with the beacon floor of a station's configuration: CNG-020's
+    interval below CBR 0.30 is the station's own TX-001 interval
+    (``beacon_min_interval_ms``), whatever it is configured to [CNG-020]."""
+    return replace(base, beacon_floor_ms=station_config.beacon_min_interval_ms)
 
 
 @dataclass(frozen=True)
@@ -236,11 +247,17 @@ class SendScheduler:
 
     def admit_beacon(self, now: int, priority: int = BEACON_CLASS) -> None:
         """Refuse a beacon sooner than the adapted interval [CNG-020], [CNG-022]
-        with a LocalProtocolError (BEACON_RATE_EXCEEDED); :meth:`beacon_sent`
+        with a LocalProtocolError (BEACON_RATE_EXCEEDED): rule TX-001 when it
+        is sooner than the floor (TX-001's interval, refused at any load),
+        CNG-020 when only the load holds it back; :meth:`beacon_sent`
         records one that was built."""
         last = self._last_beacon
         interval = self.beacon_interval_us(now, priority)
         if last is not None and now >= last and now - last < interval:
+            if now - last < self.config.beacon_floor_ms * _MS:  # sooner than TX-001 allows at any load
+                raise LocalProtocolError(
+                    Reason.BEACON_RATE_EXCEEDED, "TX-001", f"{(now - last) // 1000} ms after the last beacon; the minimum interval is {self.config.beacon_floor_ms} ms"
+                )
             raise LocalProtocolError(
                 Reason.BEACON_RATE_EXCEEDED,
                 "CNG-020",
