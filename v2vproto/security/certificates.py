@@ -299,7 +299,7 @@ class Certificate:
             for entry in perms:  # name the first PSID met twice
                 if entry["psid"] in seen:
                     raise CertificateError(
-                        Reason.INVALID_CERTIFICATE, "PKI-001", f"PSID {entry['psid']} appears twice in appPermissions"
+                        Reason.INVALID_CERTIFICATE, "PKI-006", f"PSID {entry['psid']} appears twice in appPermissions"
                     )
                 seen.add(entry["psid"])
         id_kind, id_value = value["toBeSigned"]["id"]
