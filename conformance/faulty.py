@@ -386,7 +386,7 @@ def _scheduler_iut(cls: type[SendScheduler], name: str) -> type[ReferenceIut]:
         implementation = {"name": f"faulty IUT: {name}", "version": "0"}
 
         def make_scheduler(self) -> Any:
-            return cls()
+            return cls(self.congestion_config())
 
     _Iut.__name__ = f"FaultyIut_{name.replace('-', '_')}"
     return _Iut
@@ -577,6 +577,9 @@ def _faults() -> dict[str, Fault]:
     for name, ids in {"no-replay-check": ("RPL-004-h", "RPL-004-i"), "accepts-stale-relays": ("HAZ-005-d", "PKI-001-aa", "HAZ-005-e")}.items():
         caught[name] = caught.get(name, ()) + ids
     items = [dataclasses.replace(f, expected_failures=f.expected_failures + caught.get(f.name, ())) for f in items]
+    # the spec-gaps cases (conformance/cases/spec_gaps.py) that catch these faults too
+    gaps = {"beacons-never-adapted": ("CNG-020-u",)}
+    items = [dataclasses.replace(f, expected_failures=f.expected_failures + gaps.get(f.name, ())) for f in items]
     return {f.name: f for f in items}
 
 

@@ -34,6 +34,7 @@ from .scenario_families import family_cases  # noqa: E402
 from .pinning import coverage_family, pinning_family  # noqa: E402
 from .wsmp import wsmp_family  # noqa: E402
 from . import mut_trust  # noqa: F401,E402  (registers the "mut-trust" family)
+from . import spec_gaps  # noqa: F401,E402  (registers the "spec-gaps" family: CNG-020's floor, PKI-006)
 
 FAMILIES["pinning"] = pinning_family
 FAMILIES["coverage"] = coverage_family
