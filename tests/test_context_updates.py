@@ -8,11 +8,13 @@ import hashlib
 import io
 import json
 import math
+from types import SimpleNamespace
+from typing import Any
 
 import pytest
 
 from v2vproto.traces import FaultConfig, LinkModel, ScenarioConfig, TraceConfig, generate_trace
-from v2vproto.traces.context import CONTEXT_CLASSES, ContextStats, context_stats_from_truth, simulate_context
+from v2vproto.traces.context import CONTEXT_CLASSES, ContextStats, ContextUpdates, context_stats_from_truth, simulate_context
 
 from .conformance_helpers import v2v
 
@@ -83,7 +85,7 @@ def test_figures_from_a_hand_made_truth_and_merging() -> None:
     assert merged.affected == 6 and merged.figures()["v2vGainMeanS"] == 4.0
 
 
-@pytest.mark.rule("CTX-008", "CTX-010", "HAZ-011", "HAZ-013")
+@pytest.mark.rule("CTX-008", "CTX-010", "HAZ-011")
 def test_generate_and_replay_report_context_metrics(tmp_path) -> None:
     out = tmp_path / "cu.mcap"
     r = v2v("trace", "generate", "-o", str(out), "--scenario", "context-update", "--context", "C0", "--aircraft", "14",
@@ -136,3 +138,169 @@ def test_the_context_campaign_task_and_example(tmp_path) -> None:
     assert math.isclose(row["awareness_strategic_s"], 24.0, rel_tol=0.1)
     r = v2v("campaign", "example", "context-update")
     assert r.returncode == 0 and 'task = "context"' in r.stdout
+
+
+# -- HAZ-013: the relays a station sends, clause by clause --------------------------------
+#
+# ContextUpdates is driven through its public interface with a fake clock:
+# a fake scenario (aircraft at fixed points, a sink for what the engine
+# sends), ``advance(t)`` as the clock, and ``transmitted`` to deliver a relay
+# to chosen aircraft at chosen times, the way the trace generator does.  The
+# link is deaf, so nobody learns anything the test does not deliver.
+
+ORIGINATOR = 9
+HAZARD_MAX_AGE_S = 30.0  # HAZ-008: the hazard relay maximum age
+
+
+class _Plane:
+    def __init__(self, x: float, y: float) -> None:
+        self.at = (x, y, 30.0)
+
+    def predict(self, t: float) -> tuple[float, float, float]:
+        return self.at
+
+
+class _Sky:
+    """A fake scenario: what ContextUpdates reads of one, and a log of what it sends."""
+
+    def __init__(self, where: dict[int, tuple[float, float]], *, seed: int = 3, duration_s: float = 100.0) -> None:
+        self.cfg = SimpleNamespace(seed=seed, duration_s=duration_s, start_time64=0, density=100.0)
+        self.operators = [ORIGINATOR]
+        self.aircraft = {sid: _Plane(*p) for sid, p in {ORIGINATOR: (0.0, 0.0), **where}.items()}
+        self.sent: list[tuple[float, int, dict[str, Any]]] = []
+        self._txids: dict[int, int] = {}
+
+    def to_wgs84(self, p: Any) -> dict[str, int]:
+        return {"latitude": 0, "longitude": 0, "altitude": 0}
+
+    def time64(self, t: float) -> int:
+        return round(t * 1_000_000)
+
+    def _next_txid(self, sid: int) -> int:
+        self._txids[sid] = self._txids.get(sid, 0) + 1
+        return self._txids[sid]
+
+    def _emit(self, t: float, sender: int, message: dict[str, Any]) -> None:
+        self.sent.append((t, sender, message))
+
+    def relays(self) -> list[tuple[float, int, int]]:
+        """(time, relaying aircraft, revision) of every relay sent."""
+        return [(t, sid, m["_relayOf"]) for t, sid, m in self.sent if "_relayOf" in m]
+
+    def origins(self) -> dict[int, dict[str, Any]]:
+        return {m["_hazard"]: m for _, _, m in self.sent if "_hazard" in m and "_relayOf" not in m}
+
+
+class _Deaf:
+    """A link on which nobody hears anything the test does not deliver."""
+
+    max_range_m = 0.0
+
+    def reception_probability(self, dist: float, density: float) -> float:
+        return 0.0
+
+    def sample_latency_ms(self, rng: Any, density: float) -> float:
+        return 0.0
+
+
+def _engine(cls: str, where: dict[int, tuple[float, float]], **kw: Any) -> tuple[ContextUpdates, _Sky]:
+    sky = _Sky(where, **kw)
+    return ContextUpdates(sky, CONTEXT_CLASSES[cls]), sky  # type: ignore[arg-type]
+
+
+def _deliver(ctx: ContextUpdates, revision: int, at: float, to: list[int], latency_ms: float = 20.0) -> None:
+    """A relay of ``revision`` sent at ``at`` (by the originator's neighbourhood),
+    delivered to ``to`` ``latency_ms`` later."""
+    ctx.advance(at)
+    ctx.transmitted(at, ORIGINATOR, {"_hazard": revision, "_relayOf": revision}, [(r, 10.0, latency_ms) for r in to], _Deaf(), list(to))
+
+
+# C0: radius 140 m (the strategic path), relays from within 280 m, relay delay 0.5 s +-20 %,
+# revisions at 1 s (appear), 11 s (change), 21 s (clear)
+NEAR, FAR_A, FAR_B, FAR_C, FAR_D, OUTSIDE = 1, 2, 3, 4, 5, 6
+WHERE = {NEAR: (50.0, 0.0), FAR_A: (200.0, 0.0), FAR_B: (0.0, 200.0), FAR_C: (-200.0, 0.0), FAR_D: (0.0, -200.0), OUTSIDE: (1000.0, 0.0)}
+C0_DELAY = (0.5 * 0.8, 0.5 * 1.2)
+
+
+@pytest.mark.rule("HAZ-013")
+def test_a_station_relays_each_revision_once_after_its_relay_delay() -> None:
+    ctx, sky = _engine("C0", WHERE)
+    _deliver(ctx, 0, 3.0, [FAR_A])  # FAR_A learns revision 0 at 3.02 s on the V2V path
+    _deliver(ctx, 0, 3.3, [FAR_A])  # and again, before its relay went
+    _deliver(ctx, 0, 6.0, [FAR_A, NEAR])  # and again after; NEAR already holds it (strategic)
+    ctx.advance(10.5)
+    by = [(sid, rev) for _, sid, rev in sky.relays()]
+    assert by.count((FAR_A, 0)) == 1 and by.count((NEAR, 0)) == 1  # once, whatever it heard since
+    (at,) = [t for t, sid, rev in sky.relays() if (sid, rev) == (FAR_A, 0)]
+    assert C0_DELAY[0] - 1e-9 <= at - 3.02 <= C0_DELAY[1] + 1e-9  # its relay delay after it learnt it
+    near_learnt = 1.0 + next(r["strategicS"] for r in ctx.truth()["updates"][0]["affected"] if r["id"] == NEAR)
+    (at,) = [t for t, sid, rev in sky.relays() if (sid, rev) == (NEAR, 0)]
+    assert C0_DELAY[0] - 1e-9 <= at - near_learnt <= C0_DELAY[1] + 1e-9
+    assert ORIGINATOR not in {sid for _, sid, _ in sky.relays()}  # an origin is not relayed by its sender [HAZ-003]
+    assert OUTSIDE not in {sid for _, sid, _ in sky.relays()}  # nothing learnt, nothing relayed
+    ctx.advance(60.0)  # nothing more later: each revision once per station
+    for sid in WHERE:
+        for rev in range(3):
+            assert [(s, r) for _, s, r in sky.relays()].count((sid, rev)) <= 1, (sid, rev)
+    assert ctx.relays_sent == len(sky.relays())
+
+
+@pytest.mark.rule("HAZ-013", "HAZ-008")
+def test_a_station_relays_only_while_the_origin_is_fresh() -> None:
+    ctx, sky = _engine("C0", WHERE)
+    _deliver(ctx, 0, 27.98, [FAR_A])  # learnt when the origin is 27 s old: relayed (SHOULD)
+    _deliver(ctx, 0, 30.68, [FAR_B])  # learnt 29.7 s after it: its relay would go after 30 s
+    _deliver(ctx, 0, 31.5, [FAR_C])  # learnt after the origin went stale
+    ctx.advance(40.0)
+    origin = sky.origins()[0]
+    t0, not_after = origin["validityS"]
+    relays = [(t, sid) for t, sid, rev in sky.relays() if rev == 0]
+    assert FAR_A in {sid for _, sid in relays}
+    assert FAR_B not in {sid for _, sid in relays} and FAR_C not in {sid for _, sid in relays}
+    for t, rev in [(t, rev) for t, _, rev in sky.relays()]:  # every relay, of every revision
+        o_t, o_after = sky.origins()[rev]["validityS"]
+        assert t - o_t <= HAZARD_MAX_AGE_S and t <= o_after, (t, rev)
+
+
+@pytest.mark.rule("HAZ-013", "HAZ-010")
+def test_a_station_never_relays_a_revision_older_than_the_newest_it_holds() -> None:
+    ctx, sky = _engine("C0", WHERE)
+    # FAR_A holds revision 1 (the change), then hears revision 0 (the appearance) late
+    _deliver(ctx, 1, 12.0, [FAR_A])
+    _deliver(ctx, 0, 12.2, [FAR_A])
+    # FAR_B learns revision 0, and revision 1 while its relay of 0 waits out the relay delay
+    _deliver(ctx, 0, 13.0, [FAR_B])
+    _deliver(ctx, 1, 13.1, [FAR_B])
+    # FAR_C learns revision 1, then 2, each after the other's relay went: both relayed
+    _deliver(ctx, 1, 14.0, [FAR_C])
+    _deliver(ctx, 2, 23.5, [FAR_C])
+    ctx.advance(50.0)
+    by = [(sid, rev) for _, sid, rev in sky.relays()]
+    assert (FAR_A, 0) not in by and by.count((FAR_A, 1)) == 1
+    assert (FAR_B, 0) not in by and by.count((FAR_B, 1)) == 1
+    assert by.count((FAR_C, 1)) == 1 and by.count((FAR_C, 2)) == 1
+    # in time order, no station's relays ever go back to an older revision
+    last: dict[int, int] = {}
+    for _, sid, rev in sorted(sky.relays()):
+        assert rev > last.get(sid, -1), (sid, rev)
+        last[sid] = rev
+
+
+@pytest.mark.rule("HAZ-013", "CTX-003")
+def test_a_station_relays_only_origins_it_holds_in_full() -> None:
+    """A partial strategic notice carries no origin frame, so there is nothing
+    the station verified to relay; only the aircraft that hold the origin's
+    signed frame (in full on the strategic path, or by a relay) relay it."""
+    ring = {10 + i: (100.0 * math.cos(i), 100.0 * math.sin(i)) for i in range(24)}  # all inside C3's 200 m
+    ctx, sky = _engine("C3", ring, seed=5)
+    ctx.advance(90.0)
+    truth = ctx.truth()["updates"]
+    partial_or_never = {(r["id"], u["revision"]) for u in truth for r in u["affected"] if r["strategic"] != "full"}
+    assert partial_or_never  # the class leaves half of them without the origin
+    relayed = {(sid, rev) for _, sid, rev in sky.relays()}
+    assert relayed  # and the others do relay
+    full = {(r["id"], u["revision"]) for u in truth for r in u["affected"] if r["strategic"] == "full"}
+    # nobody hears a relay here (the link is deaf), so only the strategic path teaches an origin
+    for sid, rev in relayed:
+        assert (sid, rev) in full, (sid, rev)
+    assert not relayed & partial_or_never

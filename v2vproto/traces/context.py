@@ -121,6 +121,9 @@ class ContextUpdates:
         self._due = [first_s + i * spacing_s for i in range(len(UPDATE_KINDS))]
         #: (time, order, aircraft, revision index, path)
         self._learn: list[tuple[float, int, int, int, str]] = []
+        #: (time, order, aircraft, revision index): relays decided on when due [HAZ-013]
+        self._relays: list[tuple[float, int, int, int]] = []
+        self._relay_order = 0
         self._order = 0
         #: aircraft -> newest revision index it holds in full (it may relay it)
         self.holds: dict[int, int] = {}
@@ -190,8 +193,15 @@ class ContextUpdates:
         while True:
             nxt_rev = self._due[0] if self._due and self._due[0] <= t else None
             nxt_learn = self._learn[0][0] if self._learn and self._learn[0][0] <= t else None
-            if nxt_rev is None and nxt_learn is None:
+            nxt_relay = self._relays[0][0] if self._relays and self._relays[0][0] <= t else None
+            if nxt_rev is None and nxt_learn is None and nxt_relay is None:
                 return
+            # a relay due goes after whatever else happens by then (a newer revision learnt
+            # at the same instant stops it) [HAZ-013]
+            if nxt_relay is not None and all(x is None or nxt_relay < x for x in (nxt_rev, nxt_learn)):
+                at, _, sid, index = heapq.heappop(self._relays)
+                self._send_relay(sid, index, at)
+                continue
             if nxt_rev is not None and (nxt_learn is None or nxt_rev <= nxt_learn):
                 if nxt_rev + 0.5 <= self.scn.cfg.duration_s:
                     self._script_revision(len(self.revisions), nxt_rev)
@@ -207,12 +217,24 @@ class ContextUpdates:
                 self._schedule_relay(sid, index, when + delay)
 
     def _schedule_relay(self, sid: int, index: int, at: float) -> None:
+        """A relay of revision ``index`` by ``sid`` at ``at`` (its relay delay
+        after it learnt the revision), decided on when it is due."""
         rev = self.revisions[index]
         if at - rev.t > RELAY_LIMIT_S or at >= self.scn.cfg.duration_s:  # HAZ-013: only fresh origins
             return
         p = self.scn.aircraft[sid].predict(at)  # the plan, read ahead without consuming it
         if math.hypot(p[0] - rev.center[0], p[1] - rev.center[1]) > RELAY_RADIUS_FACTOR * self.cls.radius_m:
             return
+        self._relay_order += 1
+        heapq.heappush(self._relays, (at, self._relay_order, sid, index))
+
+    def _send_relay(self, sid: int, index: int, at: float) -> None:
+        """Send a relay that is due, unless ``sid`` learnt a newer revision
+        during its relay delay: it MUST NOT relay one older than the newest it
+        holds [HAZ-013]."""
+        if self.holds.get(sid, -1) != index:
+            return
+        rev = self.revisions[index]
         assert rev.origin_script is not None
         script = {
             **{k: v for k, v in rev.origin_script.items() if k not in ("sender", "initiator", "transactionId", "participants")},
