@@ -304,3 +304,32 @@ def test_a_station_relays_only_origins_it_holds_in_full() -> None:
     for sid, rev in relayed:
         assert (sid, rev) in full, (sid, rev)
     assert not relayed & partial_or_never
+
+
+@pytest.mark.rule("HAZ-013", "CTX-004")
+def test_a_station_relays_only_an_origin_it_received_intact() -> None:
+    """The generator tells the engine which trace receivers got a relay as sent
+    (after its fault injection): a receiver whose copy was tampered with, or
+    arrived stale, never verified the origin, so it neither holds nor relays it."""
+    ctx, sky = _engine("C0", WHERE)
+    relay = {"_hazard": 0, "_relayOf": 0}
+    ctx.advance(3.0)
+    hits = [(FAR_A, 10.0, 20.0), (FAR_B, 10.0, 20.0)]
+    assert ctx.transmitted(3.0, ORIGINATOR, relay, hits, _Deaf(), [FAR_A, FAR_B], learn_hits=False) == hits
+    ctx.received(3.02, FAR_A, relay)  # FAR_A's copy arrived intact; FAR_B's did not
+    ctx.advance(10.5)
+    senders = {sid for _, sid, rev in sky.relays() if rev == 0}
+    assert FAR_A in senders and FAR_B not in senders
+    assert FAR_B not in ctx.holds
+
+
+@pytest.mark.rule("HAZ-013", "CTX-010", "TRC-042")
+def test_with_tampered_relays_the_truth_still_agrees_with_the_station(tmp_path) -> None:
+    out = tmp_path / "cu-tamper.mcap"
+    r = v2v("trace", "generate", "-o", str(out), "--scenario", "context-update", "--context", "C0", "--aircraft", "14",
+            "--density", "100", "--duration", "8", "--receivers", "4", "--faults", "tamper", "--fault-rate", "0.5")
+    assert r.returncode == 0, r.stderr
+    rep = v2v("trace", "replay", str(out), "--json", "--workers", "1")
+    ctx = json.loads(rep.stdout)["context"]
+    # a receiver the ground truth calls informed (and lets relay) is one whose station accepted a relay
+    assert ctx["stationChecked"] > 0 and ctx["stationAgree"] == ctx["stationChecked"], ctx

@@ -268,19 +268,30 @@ class ContextUpdates:
             self.revisions[script["_hazard"]].frame = frame
 
     def transmitted(
-        self, t: float, sender: int, script: dict[str, Any], hits: list[tuple[int, float, float]], link: LinkModel, receivers: list[int]
+        self,
+        t: float,
+        sender: int,
+        script: dict[str, Any],
+        hits: list[tuple[int, float, float]],
+        link: LinkModel,
+        receivers: list[int],
+        *,
+        learn_hits: bool = True,
     ) -> list[tuple[int, float, float]]:
         """A coordination frame sent at ``t``: who hears it on the V2V path
         [CTX-004]; returns the deliveries the generator makes.  ``hits`` are
         the (receiver, distance, latency ms) the generator drew for the trace's
         receivers; the other aircraft are drawn here.  An origin travels the
-        strategic path only: nobody hears it on the sidelink."""
+        strategic path only: nobody hears it on the sidelink.  With
+        ``learn_hits`` False the trace's receivers learn nothing here: the
+        generator says what each of them got intact (:meth:`received`), after
+        its fault injection."""
         if "_hazard" not in script:
             return hits
         if "_relayOf" not in script:
             return []
         index = script["_hazard"]
-        for rid, _dist, lat_ms in hits:
+        for rid, _dist, lat_ms in hits if learn_hits else ():
             self._push(t + lat_ms / 1000.0, rid, index, "v2v")
         sp = self.scn.aircraft[sender].predict(t)
         rset = set(receivers)
@@ -296,6 +307,15 @@ class ContextUpdates:
             if rng.random() < link.reception_probability(dist, density):
                 self._push(t + link.sample_latency_ms(rng, density) / 1000.0, sid, index, "v2v")
         return hits
+
+    def received(self, at: float, receiver: int, script: dict[str, Any]) -> None:
+        """A trace receiver got a relay's frame at ``at`` as sent (not tampered,
+        not stale, not forged): it holds the origin from then, which it has
+        verified itself, and may relay it.  A copy the receiver must refuse
+        teaches it nothing, so it never relays what it could not verify
+        [HAZ-013], [CTX-004]."""
+        if "_relayOf" in script:
+            self._push(at, receiver, script["_hazard"], "v2v")
 
     # -- ground truth -------------------------------------------------------------------
 

@@ -241,7 +241,8 @@ def iter_received(
                     hits.append((rid, dist, link.sample_latency_ms(rng, rho, qf)))
             ctx = scn.context
             if is_coord and ctx is not None:  # context updates: who hears a hazard [CTX-004]
-                hits = ctx.transmitted(t, sid, script, hits, link, receivers)
+                # the trace's receivers learn only from what reaches them intact, below [HAZ-013]
+                hits = ctx.transmitted(t, sid, script, hits, link, receivers, learn_hits=False)
             if not hits and not (is_coord and ctx is not None and ctx.keeps(script)):
                 continue
             if frame is None:
@@ -252,6 +253,9 @@ def iter_received(
                     by_message["deliveredInRange"][kind] += 1
                 d = Delivery(rid, tx64 + round(lat_ms * 1000), tx64, frame, kind, message, sid, dist)
                 for rx64, out_frame, label in injector.apply(d):
+                    if is_coord and ctx is not None and out_frame == frame and label.kind in ("genuine", "reorder"):
+                        # a frame the receiver verifies: its hazard is learnt when it arrives
+                        ctx.received(t + (lat_ms / 1000.0 if rx64 == d.rx_time64 else (rx64 - tx64) / 1e6), rid, script)
                     if tag is not None and label.kind == "genuine":
                         label = replace(label, variant=tag)
                     counter += 1
