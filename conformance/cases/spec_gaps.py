@@ -7,7 +7,7 @@
   allows one it forbids; from CBR 0.30 the load's interval (100 ms up) holds
   whatever the configuration.  Each case stands on both sides of one
   boundary: the configured interval (20 and 80 ms, below and above the
-  default), and CBR 0.30 with a 20 ms station.
+  default; 1 and 100 ms, the bounds), and CBR 0.30 with a 20 ms station.
 - **One PSID, one entry** ([PKI-006]): a certificate listing a PSID twice in
   its ``appPermissions`` is INVALID_CERTIFICATE when it is read, whatever
   its entries' SSPs and whichever PSID repeats, and so never teaches the
@@ -102,6 +102,13 @@ def _beacon_floor(env: Environment, ids: _ids) -> Iterator[Case]:
         beacon(t + 20 * MS - US, "a beacon 20 ms - 1 µs later", REFUSED, 0.29),
         beacon(t + 20 * MS, "a beacon 20 ms later", SENT, 0.29),
     ], 20)
+    # the smallest interval TX-001 allows: never two beacons at one instant (SEQ-003)
+    yield case("TX-001", ("CNG-020",), "beacon_min_interval_ms 1 (the smallest allowed) at CBR 0.2: a beacon at the same instant as the last is refused, 0.999 ms later too, 1 ms later it is sent", [
+        beacon(t, "a beacon", SENT, 0.2, "preamble"),
+        beacon(t, "a second beacon at the same instant", REFUSED, 0.2),
+        beacon(t + 1 * MS - US, "a beacon 1 ms - 1 µs later", REFUSED, 0.2),
+        beacon(t + 1 * MS, "a beacon 1 ms later", SENT, 0.2),
+    ], 1)
     # the largest interval TX-001 allows: 10 Hz on an idle channel, and CBR 0.30's interval is the same
     yield case("TX-001", ("CNG-020",), "beacon_min_interval_ms 100 (the largest allowed): at CBR 0.2 a beacon 100 ms after the last is sent, and at CBR 0.30 too", [
         beacon(t, "a beacon", SENT, 0.2, "preamble"),
