@@ -72,18 +72,48 @@ def _refusal(s: SendScheduler, now: int) -> str | None:
 @pytest.mark.rule("CNG-020", "TX-001")
 @pytest.mark.parametrize("interval", [1, 20, 50, 80, 100])
 def test_the_beacon_floor_follows_the_configured_tx001_interval(interval: int) -> None:
+    """The scheduler refuses what the load holds back (CNG-020); sooner than the
+    floor is the station's TX-001 refusal, each refusal one check and one rule."""
     cfg = congestion_config_for(StationConfig(beacon_min_interval_ms=interval))
     assert cfg.beacon_floor_ms == interval
     s = SendScheduler(cfg)
-    s.observe_load(0.29, T0)  # below 0.30: the floor alone
+    s.observe_load(0.29, T0)  # below 0.30: the interval is the floor, nothing for the load to refuse
     s.beacon_sent(T0)
-    assert _refusal(s, T0) == "TX-001"  # never two at one instant
-    assert _refusal(s, T0 + interval * MS - 1) == "TX-001"
-    assert _refusal(s, T0 + interval * MS) is None
+    assert s.next_beacon(T0) == T0 + interval * MS
+    for dt in (0, interval * MS - 1, interval * MS):
+        assert _refusal(s, T0 + dt) is None
     s.observe_load(0.30, T0)  # from 0.30: the load's 100 ms, whatever the floor
-    assert _refusal(s, T0 + interval * MS - 1) == "TX-001"
-    assert _refusal(s, T0 + 100 * MS - 1) == ("TX-001" if interval == 100 else "CNG-020")
+    assert s.next_beacon(T0) == T0 + 100 * MS
+    assert _refusal(s, T0 + interval * MS - 1) is None  # TX-001's, not the scheduler's
+    assert _refusal(s, T0 + 100 * MS - 1) == (None if interval == 100 else "CNG-020")
+    if interval < 100:
+        assert _refusal(s, T0 + interval * MS) == "CNG-020"
     assert _refusal(s, T0 + 100 * MS) is None
+
+
+@pytest.mark.rule("CNG-020", "TX-001")
+def test_each_refusal_names_the_check_that_made_it() -> None:
+    """Through the adapter: sooner than the station's 20 ms is TX-001 at any
+    load; at CBR 0.30, 20..99.999 ms is CNG-020."""
+    from conformance.cases import configure_for
+    from conformance.cases.families import _own_state
+    from conformance.cases.env import environment
+    from conformance.model import Case
+
+    env = environment()
+    iut = ReferenceIut()
+    assert iut.handle({"id": 1, "op": "configure", **configure_for(Case("X-1", "x", (), "", (), parameters={"beacon_min_interval_ms": 20}))})["ok"]
+
+    def beacon(dt_ms: float, cbr: float) -> dict:
+        now = T0 + round(dt_ms * MS)
+        return iut.handle({"id": 2, "op": "trigger", "action": "beacon", "time": now, "cbr": cbr, "state": _own_state(env, now)})
+
+    assert beacon(0, 0.30)["ok"]
+    for dt, rule in ((10, "TX-001"), (19.999, "TX-001"), (20, "CNG-020"), (99.999, "CNG-020")):
+        answer = beacon(dt, 0.30)
+        assert not answer["ok"] and answer["error"]["code"] == "BAD_REQUEST", answer
+        assert "BEACON_RATE_EXCEEDED" in answer["error"]["message"] and answer["error"]["message"].endswith(f"[{rule}]"), (dt, answer)
+    assert beacon(100, 0.30)["ok"]
 
 
 @pytest.mark.rule("CNG-020")

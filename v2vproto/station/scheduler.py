@@ -246,18 +246,18 @@ class SendScheduler:
         return max(now, self._last_beacon + self.beacon_interval_us(now, priority))
 
     def admit_beacon(self, now: int, priority: int = BEACON_CLASS) -> None:
-        """Refuse a beacon sooner than the adapted interval [CNG-020], [CNG-022]
-        with a LocalProtocolError (BEACON_RATE_EXCEEDED): rule TX-001 when it
-        is sooner than the floor (TX-001's interval, refused at any load),
-        CNG-020 when only the load holds it back; :meth:`beacon_sent`
-        records one that was built."""
+        """Refuse a beacon the load holds back: one at least the floor (the
+        station's TX-001 interval) but less than the adapted interval after
+        the last [CNG-020], [CNG-022], with a LocalProtocolError
+        (BEACON_RATE_EXCEEDED, rule CNG-020).  A beacon sooner than the floor
+        is the station's to refuse (``build_beacon``, rule TX-001), so each
+        refusal has one check and one rule; :meth:`beacon_sent` records one
+        that was built."""
         last = self._last_beacon
         interval = self.beacon_interval_us(now, priority)
         if last is not None and now >= last and now - last < interval:
-            if now - last < self.config.beacon_floor_ms * _MS:  # sooner than TX-001 allows at any load
-                raise LocalProtocolError(
-                    Reason.BEACON_RATE_EXCEEDED, "TX-001", f"{(now - last) // 1000} ms after the last beacon; the minimum interval is {self.config.beacon_floor_ms} ms"
-                )
+            if now - last < self.config.beacon_floor_ms * _MS:
+                return  # sooner than TX-001's interval: the station's own check refuses it [TX-001]
             raise LocalProtocolError(
                 Reason.BEACON_RATE_EXCEEDED,
                 "CNG-020",
