@@ -478,8 +478,9 @@ def _faults() -> dict[str, Fault]:
             "accepts a ticket whose chain validates but that does not grant the PSID",
             ("TRU-004", "SEC-032"),
             _station_iut(ReferenceStation, "psid-ignored", replace_check(RECEIVE_CHECKS, "psid-permission", _psid_ignored)),
-            # SEC-030-c: the forged frame is still rejected, by the signature (NON-STRICT)
-            ("TRU-004-a", "SEC-032-a", "SEC-032-b"),
+            # SEC-030-c: the forged frame is still rejected, by the signature (NON-STRICT);
+            # PKI-005-u: a ticket whose appPermissions is 01 00 grants no PSID [SEC-032]
+            ("TRU-004-a", "SEC-032-a", "SEC-032-b", "PKI-005-u"),
         ),
         Fault(
             "lenient-coer",
