@@ -32,6 +32,7 @@ is linear in its input and bounded by a constant for a certificate.
 
 from __future__ import annotations
 
+import struct
 from typing import Any
 
 __all__ = [
@@ -56,6 +57,7 @@ MAX_INTEGER_OCTETS = 4
 _NONCANONICAL = "PKI-004"
 _PROFILE = "PKI-001"
 _BUDGET = "PKI-005"
+_OVER_BUDGET = f"more SEQUENCE OF elements than the profile allows ({ELEMENT_BUDGET} in a certificate, {FRAME_ELEMENT_BUDGET} in a frame's)"
 
 
 class Fault(Exception):
@@ -185,7 +187,7 @@ class _Cursor:
         n, self.p = read_quantity(self.b, self.p, self.end, _NONCANONICAL)
         self.budget -= n
         if self.budget < 0:
-            raise Fault(_BUDGET, f"{what}: more SEQUENCE OF elements than the profile allows ({ELEMENT_BUDGET} in a certificate, {FRAME_ELEMENT_BUDGET} in a frame's)")
+            raise Fault(_BUDGET, f"{what}: {_OVER_BUDGET}")
         return n
 
     def unsigned(self, what: str) -> int:
@@ -251,9 +253,8 @@ def read_certificate(b: bytes, p: int, end: int, budget: int = ELEMENT_BUDGET) -
         tbs_start = p + 5
     else:
         raise Fault(_PROFILE, f"issuer alternative {tag:02x} is not supported")
-    c = _Cursor(b, tbs_start, end, budget)
-    tbs = _read_tbs_certificate(c)
-    tbs_end = q = c.p
+    tbs, q, budget = _read_tbs_certificate(b, tbs_start, end, budget)
+    tbs_end = q
     # signature: ecdsaNistP256Signature with an x-only rSig [PKI-004]
     if q + 66 > end:
         raise Fault(_PROFILE, "the certificate ends inside its signature")
@@ -268,93 +269,131 @@ def read_certificate(b: bytes, p: int, end: int, budget: int = ELEMENT_BUDGET) -
         "toBeSigned": tbs,
         "signature": ("ecdsaNistP256Signature", {"rSig": ("x-only", b[q + 2 : q + 34]), "sSig": b[q + 34 : q + 66]}),
     }
-    return value, tbs_start, tbs_end, q + 66, c.budget
+    return value, tbs_start, tbs_end, q + 66, budget
 
 
-def _read_tbs_certificate(c: _Cursor) -> dict[str, Any]:
+def _read_tbs_certificate(b: bytes, p: int, end: int, budget: int) -> tuple[dict[str, Any], int, int]:
+    """toBeSigned at ``p``: (value, the position after it, the element budget
+    left).  A ticket's components (binaryId, validity, appPermissions, key)
+    are read here with locals, the rarer ones through a :class:`_Cursor`: a
+    frame may carry four tickets, and each call is a cost [SEC-008]."""
     # preamble: extension, region, assuranceLevel, appPermissions,
     # certIssuePermissions, certRequestPermissions, canRequestRollover,
     # encryptionKey (eight bits: no padding)
-    pre = c.octet("the toBeSigned preamble")
+    if p >= end:
+        raise Fault(_PROFILE, "the certificate ends inside the toBeSigned preamble")
+    pre = b[p]
     if pre & 0x80:
         raise Fault(_PROFILE, "certificates of this profile carry no toBeSigned extension component")
     if pre & 0x40:
         raise Fault(_PROFILE, "certificates of this profile carry no region")
     if not pre & 0x18:
         raise Fault(_PROFILE, "neither appPermissions nor certIssuePermissions present")
-    tbs: dict[str, Any] = {"id": _read_certificate_id(c)}
+    # id: CertificateId, a CHOICE
+    if p + 1 >= end:
+        raise Fault(_PROFILE, "the certificate ends inside id")
+    tag = b[p + 1]
+    p += 2
+    ident: tuple[str, Any]
+    if tag == 0x82:  # binaryId, a ticket's station ID [PKI-003]
+        if p < end and b[p] == 4:  # its length, canonically one octet
+            n = 4
+            p += 1
+        else:
+            n, p = read_length(b, p, end, _NONCANONICAL)
+        if n < 1 or n > 64:
+            raise Fault(_PROFILE, f"binaryId: size {n} outside 1..64")
+        if p + n > end:
+            raise Fault(_PROFILE, "the certificate ends inside binaryId")
+        if n != 4:
+            raise Fault("PKI-003", "binaryId must be the 4-octet station ID")
+        ident = ("binaryId", b[p : p + 4])
+        p += 4
+    elif tag == 0x81:  # name, a CA's
+        n, p = read_length(b, p, end, _NONCANONICAL)
+        if n > 255:
+            raise Fault(_PROFILE, f"name: size {n} outside 0..255")
+        if p + n > end:
+            raise Fault(_PROFILE, "the certificate ends inside name")
+        try:
+            ident = ("name", b[p : p + n].decode("utf-8"))
+        except UnicodeDecodeError:
+            raise Fault(_PROFILE, "name is not UTF-8") from None
+        p += n
+    elif tag == 0x80:
+        c = _Cursor(b, p, end, budget)
+        ident = ("linkageData", _read_linkage_data(c))
+        p = c.p
+    elif tag == 0x83:
+        ident = ("none", None)
+    else:
+        raise Fault(_PROFILE, f"CertificateId alternative {tag:02x} is not supported")
     # cracaId <3>, crlSeries <2>, validityPeriod: start <4>, duration <tag> <2>
-    b, p = c.b, c.p
-    if p + 12 > c.end:
+    if p + 12 > end:
         raise Fault(_PROFILE, "the certificate ends inside its validityPeriod")
-    unit = b[p + 9]
+    craca, crl_series, start, unit, count = _VALIDITY.unpack_from(b, p)
     if not 0x80 <= unit <= 0x86:
         raise Fault(_PROFILE, f"Duration alternative {unit:02x}")
-    tbs["cracaId"] = b[p : p + 3]
-    tbs["crlSeries"] = (b[p + 3] << 8) | b[p + 4]
-    tbs["validityPeriod"] = {"start": int.from_bytes(b[p + 5 : p + 9], "big"), "duration": (_DURATIONS[unit - 0x80], (b[p + 10] << 8) | b[p + 11])}
-    c.p = p + 12
+    tbs: dict[str, Any] = {
+        "id": ident,
+        "cracaId": craca,
+        "crlSeries": crl_series,
+        "validityPeriod": {"start": start, "duration": (_DURATIONS[unit - 0x80], count)},
+    }
+    p += 12
     if pre & 0x20:
-        tbs["assuranceLevel"] = c.take(1, "assuranceLevel")
+        if p + 1 > end:
+            raise Fault(_PROFILE, "the certificate ends inside assuranceLevel")
+        tbs["assuranceLevel"] = b[p : p + 1]
+        p += 1
     if pre & 0x10:
-        tbs["appPermissions"] = _read_psid_ssps(c)
-    if pre & 0x08:
-        tbs["certIssuePermissions"] = _read_group_permissions(c, "certIssuePermissions")
-    if pre & 0x04:
-        tbs["certRequestPermissions"] = _read_group_permissions(c, "certRequestPermissions")
-    if pre & 0x02:
-        tbs["canRequestRollover"] = None
-    if pre & 0x01:
-        tbs["encryptionKey"] = _read_public_encryption_key(c)
+        tbs["appPermissions"], p, budget = _read_psid_ssps(b, p, end, budget)
+    if pre & 0x0F:  # a CA's permissions, and what tickets of the profile do not carry
+        c = _Cursor(b, p, end, budget)
+        if pre & 0x08:
+            tbs["certIssuePermissions"] = _read_group_permissions(c, "certIssuePermissions")
+        if pre & 0x04:
+            tbs["certRequestPermissions"] = _read_group_permissions(c, "certRequestPermissions")
+        if pre & 0x02:
+            tbs["canRequestRollover"] = None
+        if pre & 0x01:
+            tbs["encryptionKey"] = _read_public_encryption_key(c)
+        p, budget = c.p, c.budget
     # verifyKeyIndicator: verificationKey ecdsaNistP256, a compressed point
-    b, p = c.b, c.p
-    if p + 35 > c.end:
+    if p + 35 > end:
         raise Fault(_PROFILE, "the certificate ends inside verifyKeyIndicator")
     if b[p] != 0x80 or b[p + 1] != 0x80:
         raise Fault(_PROFILE, "verifyKeyIndicator must be an ecdsaNistP256 verificationKey")
     form = b[p + 2]
     if form != 0x82 and form != 0x83:
         raise Fault(_PROFILE, "the verification key must be a compressed point (canonical form)")
-    point = ("compressed-y-0" if form == 0x82 else "compressed-y-1", b[p + 3 : p + 35])
-    c.p = p + 35
-    tbs["verifyKeyIndicator"] = ("verificationKey", ("ecdsaNistP256", point))
-    return tbs
+    tbs["verifyKeyIndicator"] = ("verificationKey", ("ecdsaNistP256", ("compressed-y-0" if form == 0x82 else "compressed-y-1", b[p + 3 : p + 35])))
+    return tbs, p + 35, budget
 
 
 _DURATIONS = ("microseconds", "milliseconds", "seconds", "minutes", "hours", "sixtyHours", "years")
+#: cracaId, crlSeries, validityPeriod start, the Duration's tag and its Uint16
+_VALIDITY = struct.Struct(">3sHIBH")
 
 
-def _read_certificate_id(c: _Cursor) -> tuple[str, Any]:
-    tag = c.octet("id")
-    if tag == 0x80:  # linkageData
-        pre = c.preamble(0x80, "LinkageData")
-        value: dict[str, Any] = {
-            "iCert": int.from_bytes(c.take(2, "iCert"), "big"),
-            "linkage-value": c.take(9, "linkage-value"),
-        }
-        if pre & 0x80:
-            value["group-linkage-value"] = {"jValue": c.take(4, "jValue"), "value": c.take(9, "value")}
-        return ("linkageData", value)
-    if tag == 0x81:
-        raw = c.octets("name", 0, 255)
-        try:
-            return ("name", raw.decode("utf-8"))
-        except UnicodeDecodeError:
-            raise Fault(_PROFILE, "name is not UTF-8") from None
-    if tag == 0x82:
-        raw = c.octets("binaryId", 1, 64)
-        if len(raw) != 4:
-            raise Fault("PKI-003", "binaryId must be the 4-octet station ID")
-        return ("binaryId", raw)
-    if tag == 0x83:
-        return ("none", None)
-    raise Fault(_PROFILE, f"CertificateId alternative {tag:02x} is not supported")
+def _read_linkage_data(c: _Cursor) -> dict[str, Any]:
+    pre = c.preamble(0x80, "LinkageData")
+    value: dict[str, Any] = {
+        "iCert": int.from_bytes(c.take(2, "iCert"), "big"),
+        "linkage-value": c.take(9, "linkage-value"),
+    }
+    if pre & 0x80:
+        value["group-linkage-value"] = {"jValue": c.take(4, "jValue"), "value": c.take(9, "value")}
+    return value
 
 
-def _read_psid_ssps(c: _Cursor) -> list[dict[str, Any]]:
-    # the longest list of a ticket: read with locals, not cursor calls
-    count = c.count("appPermissions")
-    b, p, end = c.b, c.p, c.end
+def _read_psid_ssps(b: bytes, p: int, end: int, budget: int) -> tuple[list[dict[str, Any]], int, int]:
+    # the longest list of a ticket (a frame's four tickets may hold 16
+    # elements): read with locals, not cursor calls [SEC-008]
+    count, p = read_quantity(b, p, end, _NONCANONICAL)
+    budget -= count
+    if budget < 0:
+        raise Fault(_BUDGET, f"appPermissions: {_OVER_BUDGET}")
     out = []
     for _ in range(count):
         if p >= end:
@@ -362,35 +401,58 @@ def _read_psid_ssps(c: _Cursor) -> list[dict[str, Any]]:
         pre = b[p]
         if pre & 0x7F:
             raise Fault(_NONCANONICAL, f"PsidSsp: padding bits {pre & 0x7F:02x} set in the preamble")
-        psid, p = _uint(b, p + 1, end, "psid")
-        entry: dict[str, Any] = {"psid": psid}
-        if pre:
-            if p >= end:
-                raise Fault(_PROFILE, "the certificate ends inside an ssp")
-            tag = b[p]
-            if tag == 0x80:
-                n, p = read_length(b, p + 1, end, _NONCANONICAL)
-                if p + n > end:
-                    raise Fault(_PROFILE, "the certificate ends inside an opaque SSP")
-                entry["ssp"] = ("opaque", b[p : p + n])
-                p += n
-            elif tag == 0x81:  # bitmapSsp, an extension alternative: an open type
-                outer, p = read_length(b, p + 1, end, _NONCANONICAL)
-                stop = p + outer
-                n, p = read_length(b, p, end, _NONCANONICAL)
-                if n > 31:
-                    raise Fault(_PROFILE, f"bitmapSsp: size {n} outside 0..31")
-                if p + n != stop:
-                    raise Fault(_NONCANONICAL, "bitmapSsp: the open type's length is not the length of its value")
-                if stop > end:
-                    raise Fault(_PROFILE, "the certificate ends inside a bitmapSsp")
-                entry["ssp"] = ("bitmapSsp", b[p:stop])
-                p = stop
+        # psid: a semi-constrained INTEGER, as _uint reads it (inlined: the
+        # one value every element has; 2 octets for the profile's PSID)
+        n = b[p + 1] if p + 1 < end else 0
+        q = p + 2 + n
+        if n == 0 or n > MAX_INTEGER_OCTETS or q > end:
+            raise Fault(_PROFILE if n else _NONCANONICAL, f"psid: integer of {n} octets")
+        if n == 1:
+            psid = b[p + 2]
+        elif b[p + 2] == 0:
+            raise Fault(_NONCANONICAL, f"psid: non-minimal integer {b[p + 2 : q].hex()}")
+        elif n == 2:
+            psid = (b[p + 2] << 8) | b[p + 3]
+        else:
+            psid = int.from_bytes(b[p + 2 : q], "big")
+        p = q
+        if not pre:
+            out.append({"psid": psid})
+            continue
+        if p >= end:
+            raise Fault(_PROFILE, "the certificate ends inside an ssp")
+        tag = b[p]
+        if tag == 0x80:
+            # the opaque SSP's length: a short form, or the canonical two-octet
+            # long form of 256 and more, read here; any other octets, by read_length
+            q = p + 1
+            n = b[q] if q < end else 0x100
+            if n < 0x80:
+                p = q + 1
+            elif n == 0x82 and q + 3 <= end and b[q + 1]:
+                n = (b[q + 1] << 8) | b[q + 2]
+                p = q + 3
             else:
-                raise Fault(_PROFILE, f"ServiceSpecificPermissions alternative {tag:02x} is not supported")
-        out.append(entry)
-    c.p = p
-    return out
+                n, p = read_length(b, q, end, _NONCANONICAL)
+            if p + n > end:
+                raise Fault(_PROFILE, "the certificate ends inside an opaque SSP")
+            out.append({"psid": psid, "ssp": ("opaque", b[p : p + n])})
+            p += n
+        elif tag == 0x81:  # bitmapSsp, an extension alternative: an open type
+            outer, p = read_length(b, p + 1, end, _NONCANONICAL)
+            stop = p + outer
+            n, p = read_length(b, p, end, _NONCANONICAL)
+            if n > 31:
+                raise Fault(_PROFILE, f"bitmapSsp: size {n} outside 0..31")
+            if p + n != stop:
+                raise Fault(_NONCANONICAL, "bitmapSsp: the open type's length is not the length of its value")
+            if stop > end:
+                raise Fault(_PROFILE, "the certificate ends inside a bitmapSsp")
+            out.append({"psid": psid, "ssp": ("bitmapSsp", b[p:stop])})
+            p = stop
+        else:
+            raise Fault(_PROFILE, f"ServiceSpecificPermissions alternative {tag:02x} is not supported")
+    return out, p, budget
 
 
 def _read_group_permissions(c: _Cursor, what: str) -> list[dict[str, Any]]:
