@@ -40,6 +40,8 @@ __all__ = [
     "read_parts",
 ]
 
+_sha256 = hashlib.sha256
+
 #: Seconds per unit of each Duration alternative (a year is 31556952 s).
 DURATION_SECONDS: dict[str, float] = {
     "microseconds": 1e-6,
@@ -258,7 +260,8 @@ class Certificate:
         when self-signed (``issuer`` None) [PKI-002]."""
         if issuer is None:
             return verify_1609(self.public_key, self.tbs_octets, b"", *self.signature)
-        return verify_1609(issuer.public_key, self.tbs_octets, issuer.coer, *self.signature)
+        # the issuer's SHA-256 was computed when it was built: not hashed again
+        return verify_1609(issuer.public_key, self.tbs_octets, issuer.coer, *self.signature, signer_hash=issuer.sha256)
 
     @classmethod
     def from_bytes(cls, coer: bytes) -> Certificate:
@@ -278,23 +281,27 @@ class Certificate:
         """Read one certificate at ``data[pos:]`` (not past ``end``): (the
         certificate, the position after it).  One linear pass; raises
         :class:`CertificateError` only."""
-        value, tbs_start, tbs_end, stop, _ = read_parts(data, pos, end)
-        return cls.build(data[pos:stop], value, data[tbs_start:tbs_end]), stop
+        value, _, _, stop, _ = read_parts(data, pos, end)
+        return cls.build(data[pos:stop], value), stop
 
     @classmethod
-    def build(cls, coer: bytes, value: dict[str, Any], tbs_octets: bytes) -> Certificate:
+    def build(cls, coer: bytes, value: dict[str, Any], tbs_octets: bytes | None = None) -> Certificate:
         """A certificate from its octets and the value the strict reader read
         from them (:func:`read_parts`); checks what the reader leaves to
-        semantics (duplicate PSIDs).
+        semantics (duplicate PSIDs).  ``tbs_octets`` None: the reader's
+        ``toBeSigned`` octets, which lie between the certificate's head and
+        its 66-octet signature, sliced from ``coer`` when first needed.
 
-        Only what every carried certificate needs is made here: its hashes,
-        issuer and signature.  The rest (permissions, validity, identity,
-        key) is made from the value on first use (:meth:`__getattr__`), so a
-        frame carrying certificates nobody will look at (an issuer nobody
-        knows, a check that fails first) costs their read and their hash,
-        not their interpretation [SEC-008]."""
-        perms = value["toBeSigned"].get("appPermissions", ())
-        if len(perms) > 1 and len({entry["psid"] for entry in perms}) != len(perms):
+        Only what every carried certificate needs is made here: its hash and
+        issuer.  The rest (permissions, validity, identity, key, signature,
+        the ``toBeSigned`` octets) is made on first use
+        (:meth:`__getattr__`), so a frame carrying certificates nobody will
+        look at (an issuer nobody knows, a check that fails first) costs their
+        read and their hash, not their interpretation nor a second copy of
+        their octets [SEC-008]."""
+        tbs = value["toBeSigned"]
+        perms = tbs.get("appPermissions")
+        if perms is not None and len(perms) > 1 and len({entry["psid"] for entry in perms}) != len(perms):
             seen: set[int] = set()
             for entry in perms:  # name the first PSID met twice
                 if entry["psid"] in seen:
@@ -302,34 +309,47 @@ class Certificate:
                         Reason.INVALID_CERTIFICATE, "PKI-006", f"PSID {entry['psid']} appears twice in appPermissions"
                     )
                 seen.add(entry["psid"])
-        id_kind, id_value = value["toBeSigned"]["id"]
+        id_kind, id_value = tbs["id"]
         if id_kind == "binaryId" and len(id_value) != 4:
             raise CertificateError(Reason.INVALID_CERTIFICATE, "PKI-003", "binaryId must be the 4-octet station ID")
-        sig = value["signature"][1]
         issuer_kind, issuer_value = value["issuer"]
-        digest = hashlib.sha256(coer).digest()
-        # the fields in one step (a frozen dataclass's __init__ sets them one by
-        # one through object.__setattr__; this runs for every carried certificate)
+        digest = _sha256(coer).digest()
+        # the fields stored straight into the instance (a frozen dataclass's
+        # __init__ sets them one by one through object.__setattr__; this runs
+        # for every carried certificate)
         cert = object.__new__(cls)
-        cert.__dict__.update(
-            coer=coer,
-            value=value,
-            tbs_octets=tbs_octets,
-            hashed_id8=digest[-8:],
-            hashed_id3=digest[-3:],
-            issuer_digest=None if issuer_kind == "self" else bytes(issuer_value),
-            signature=(bytes(sig["rSig"][1]), bytes(sig["sSig"])),
-            sha256=digest,  # the cached_property, computed once here
-        )
+        d = cert.__dict__
+        d["coer"] = coer
+        d["value"] = value
+        if tbs_octets is not None:
+            d["tbs_octets"] = tbs_octets
+        d["hashed_id8"] = digest[-8:]
+        d["issuer_digest"] = None if issuer_kind == "self" else bytes(issuer_value)
+        d["sha256"] = digest  # the cached_property, computed once here
         return cert
 
     def __getattr__(self, name: str) -> Any:
         # only for the fields :meth:`build` leaves to first use (never for
-        # private or special names, so copy and pickle see a plain instance)
+        # private or special names, so copy and pickle see a plain instance):
+        # what a signature check needs, from the octets and the value ...
+        d = self.__dict__
+        if name == "tbs_octets":
+            # the reader's head is 12 octets (sha256AndDigest) or 5 (self), its tail the signature
+            coer = d["coer"]
+            d[name] = tbs = coer[5 if d["issuer_digest"] is None else 12 : len(coer) - 66]
+            return tbs
+        if name == "signature":
+            sig = d["value"]["signature"][1]
+            d[name] = pair = (bytes(sig["rSig"][1]), bytes(sig["sSig"]))
+            return pair
+        if name == "hashed_id3":
+            d[name] = short = self.sha256[-3:]
+            return short
+        # ... and what the chain and the checks read, interpreted from the value
         if name not in _DEFERRED:
             raise AttributeError(name)
-        self.__dict__.update(_interpret(self.__dict__["value"]))
-        return self.__dict__[name]
+        d.update(_interpret(d["value"]))
+        return d[name]
 
     def describe(self) -> dict[str, Any]:
         """A JSON-ready summary."""
