@@ -32,7 +32,7 @@ from cryptography.hazmat.primitives.asymmetric import ec
 from .._frozen import fast_init
 from ..reasons import Reason
 from . import _coer, _oer
-from .certificates import Certificate, Credential, read_parts
+from .certificates import Certificate, Credential
 from .crypto import sign_1609, verify_1609
 from .errors import CertificateError, EnvelopeError
 
@@ -285,7 +285,7 @@ def parse_envelope(frame: bytes, memo: CertificateMemo | None = None) -> SignedF
     extra: tuple[bytes, ...] = ()
     certs: tuple[Certificate, ...] = ()
     signer_cert: bytes | None = None
-    parts: list[tuple[int, int, dict[str, Any], int, int]] = []
+    parts: list[tuple[int, int, dict[str, Any]]] = []
     if tag == 0x80:
         if pos + 8 > end:
             raise _bad("frame ends inside the signer digest")
@@ -312,13 +312,14 @@ def parse_envelope(frame: bytes, memo: CertificateMemo | None = None) -> SignedF
             pos = end - 66
         else:
             budget = _coer.FRAME_ELEMENT_BUDGET  # shared by the frame's certificates [SEC-021], [PKI-005]
-            for _ in range(count):
-                try:
-                    value, tbs_a, tbs_b, stop, budget = read_parts(frame, pos, end, budget)
-                except CertificateError as exc:
-                    raise _bad(f"signer certificate: {exc.detail}", exc.reason, exc.rule) from None
-                parts.append((pos, stop, value, tbs_a, tbs_b))
-                pos = stop
+            read = _coer.read_certificate  # the strict reader [PKI-004], each certificate once
+            try:
+                for _ in range(count):
+                    value, _, _, stop, budget = read(frame, pos, end, budget)
+                    parts.append((pos, stop, value))
+                    pos = stop
+            except _coer.Fault as fault:
+                raise _bad(f"signer certificate: {fault.detail}", Reason.INVALID_CERTIFICATE, fault.rule) from None
     elif tag == 0x82:
         kind, digest = "self", None
     else:
@@ -336,17 +337,23 @@ def parse_envelope(frame: bytes, memo: CertificateMemo | None = None) -> SignedF
             raise _bad(f"{end - pos - 64} trailing byte(s) after the frame", rule="SEC-002")
         raise _bad("frame ends inside the signature")
     if parts:
-        # the whole frame is read: only now are certificates built (and hashed)
+        # the whole frame is read: only now are certificates built (and hashed),
+        # each from one copy of its octets (its toBeSigned is sliced from that
+        # copy if it is ever verified)
+        build = Certificate.build
         try:
-            certs = tuple(Certificate.build(frame[a:b], v, frame[ta:tb]) for a, b, v, ta, tb in parts)
+            certs = tuple([build(frame[a:b], v) for a, b, v in parts])
         except CertificateError as exc:
             raise _bad(f"signer certificate: {exc.detail}", exc.reason, exc.rule) from None
         # the memo is looked up for one-certificate frames only (above), so only
         # they fill it: a frame carrying a chain costs no memo work [SEC-007]
-        if memo is not None and count == 1:
-            memo.put(certs[0])
+        if count == 1:
+            if memo is not None:
+                memo.put(certs[0])
+        else:
+            extra = tuple([c.coer for c in certs[1:]])
     if certs:
-        signer_cert, extra = certs[0].coer, tuple(c.coer for c in certs[1:])
+        signer_cert = certs[0].coer
         digest = certs[0].hashed_id8
     # positional, in field order (once per received frame; keywords cost more)
     return SignedFrame(
