@@ -48,7 +48,7 @@ DEFAULT_CACHE_SIZE = 4096
 DEFAULT_CACHE_OCTETS = 16 << 20
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class ChainResult:
     """The outcome of a chain validation.  A validated chain ends at its anchor;
     it also carries, computed once, the HashedId8s of the members the cache
@@ -63,10 +63,22 @@ class ChainResult:
     cached_keys: tuple[bytes, ...] = field(init=False, repr=False, compare=False)
     signer_hash: bytes | None = field(init=False, repr=False, compare=False)
 
-    def __post_init__(self) -> None:
-        ok = self.ok and bool(self.chain)
-        object.__setattr__(self, "cached_keys", tuple(c.hashed_id8 for c in self.chain[:-1]) if ok else ())
-        object.__setattr__(self, "signer_hash", hashlib.sha256(self.chain[0].coer).digest() if ok else None)
+    def __init__(self, ok: bool, reason: Reason, rule: str, chain: tuple[Certificate, ...] = (), detail: str = "") -> None:
+        # the dataclass's fields stored straight into the instance (its frozen
+        # __init__ and __post_init__ would set each through object.__setattr__;
+        # every rejected chain builds one)
+        d = self.__dict__
+        d["ok"] = ok
+        d["reason"] = reason
+        d["rule"] = rule
+        d["chain"] = chain
+        d["detail"] = detail
+        if ok and chain:
+            d["cached_keys"] = tuple([c.hashed_id8 for c in chain[:-1]])
+            d["signer_hash"] = chain[0].sha256  # SHA-256 of its octets, computed when it was read
+        else:
+            d["cached_keys"] = ()
+            d["signer_hash"] = None
 
 
 @dataclass(frozen=True)

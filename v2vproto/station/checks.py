@@ -236,13 +236,19 @@ def _chain(st: ReferenceStation, f: Frame, now: int) -> None:
     sf = f.sf
     extras: tuple[Certificate, ...] = ()
     if sf.extra_certificates:  # usually none
-        try:
-            extras = tuple(
-                store.certificate_from_bytes(extra, decoded=read)
-                for extra, read in zip(sf.extra_certificates, sf.certificates[1:] or (None,) * len(sf.extra_certificates))
-            )
-        except SecurityError as exc:
-            raise RuleError(exc.reason, "TRU-001", f"{exc.detail} [{exc.rule}]") from None
+        read = sf.certificates[1:]
+        if tuple([c.coer for c in read]) == sf.extra_certificates:
+            # the parse read them: a cached twin is what the chain's own
+            # look-up (the store before the carried certificates) finds [PKI-020]
+            extras = read
+        else:
+            try:
+                extras = tuple(
+                    store.certificate_from_bytes(extra, decoded=r)
+                    for extra, r in zip(sf.extra_certificates, read or (None,) * len(sf.extra_certificates))
+                )
+            except SecurityError as exc:
+                raise RuleError(exc.reason, "TRU-001", f"{exc.detail} [{exc.rule}]") from None
     chain = store.chain_for(f.cert, extras)  # type: ignore[arg-type]
     if not chain.ok:
         raise RuleError(chain.reason, "TRU-002", f"{chain.detail} [{chain.rule}]")
