@@ -29,16 +29,12 @@ from v2vproto.station import ReferenceStation, StationConfig
 from v2vproto.station.verdict import Outcome
 
 MAX_FRAME = 16_383
-#: best-of-N repetitions, and the margin over the spec's allowance: none
+#: best-of-N repetitions, and the margin over the spec's allowance: none, for
+#: every input (the costliest, four full certificates under an issuer nobody
+#: knows, measures about 0.7 of its allowance; a loaded machine slows the
+#: verify it is measured against as much)
 REPEAT = 9
 MARGIN = 1.0
-#: ... except for four full certificates whose issuer nobody knows: the strict
-#: reader's pass over 16 KB of certificates and their four SHA-256s (needed to
-#: look for the issuer among them) are most of one verify's worth, and the
-#: whole reject measured 0.93-0.99 of a verify on the 2-core VM at load 9
-#: (1.1-1.7 before their interpretation was deferred); the cuts themselves are
-#: checked by counting below, which no load can disturb
-SLACK = {"four-full-certificates-unknown-issuer": 1.25}
 
 
 @cache
@@ -201,7 +197,7 @@ def test_rejecting_a_worst_input_costs_its_verifies_plus_one(name, verify_counte
     unit = _verify_unit()
     stations = lambda: ReferenceStation(StationConfig(psid=env().main.psid), _store(), env().credentials[1001])  # noqa: E731
     cost = _cpu(lambda st: st.receive(frame, T0), stations)
-    assert cost <= (needed + 1) * unit * SLACK.get(name, MARGIN), f"{name}: {cost * 1e6:.0f} µs for {needed} verifies, unit {unit * 1e6:.0f} µs ({len(frame)} octets, {verdict.reason.name})"
+    assert cost <= (needed + 1) * unit * MARGIN, f"{name}: {cost * 1e6:.0f} µs for {needed} verifies, unit {unit * 1e6:.0f} µs ({len(frame)} octets, {verdict.reason.name})"
 
 
 @pytest.mark.rule("SEC-008", "PKI-005")
@@ -256,6 +252,30 @@ def test_certificates_nobody_looks_at_are_read_and_hashed_not_interpreted(monkey
     # ticket is used) and memoised
     v = station.receive(env().beacon(OPERATOR, T0, 1, signer="certificate"), T0)
     assert v.outcome is Outcome.ACCEPT and len(station._cert_memo) == 1
+
+
+@pytest.mark.rule("SEC-008", "PKI-002")
+def test_a_carried_certificate_is_copied_from_the_frame_once():
+    """Each carried certificate's octets are sliced from the frame once (and
+    hashed once); its toBeSigned octets, signature and HashedId3 are made from
+    that copy only when a signature is checked with them, and are then the
+    reader's slices, for a certificate under an issuer and a self-signed one."""
+    from v2vproto.security import _coer
+
+    frame = worst_inputs()["four-full-certificates-unknown-issuer"]
+    sf = envelope.parse_envelope(frame)
+    for cert in sf.certificates:
+        assert not {"tbs_octets", "signature", "hashed_id3"} & vars(cert).keys()
+    root = Certificate.from_bytes(env().main.root.certificate.coer)
+    for octets, cert in [(frame, c) for c in sf.certificates] + [(root.coer, root)]:
+        start = octets.index(cert.coer)
+        value, tbs_start, tbs_end, stop, _ = _coer.read_certificate(octets, start, len(octets))
+        assert stop - start == len(cert.coer)
+        assert cert.tbs_octets == octets[tbs_start:tbs_end]
+        sig = value["signature"][1]
+        assert cert.signature == (sig["rSig"][1], sig["sSig"])
+        assert cert.hashed_id3 == cert.sha256[-3:] and cert.hashed_id8 == cert.sha256[-8:]
+    assert root.is_self_signed and root.verify_signed_by(None)
 
 
 @pytest.mark.rule("SEC-008", "PKI-023", "RCV-006")
