@@ -296,11 +296,7 @@ def _read_tbs_certificate(b: bytes, p: int, end: int, budget: int) -> tuple[dict
     p += 2
     ident: tuple[str, Any]
     if tag == 0x82:  # binaryId, a ticket's station ID [PKI-003]
-        if p < end and b[p] == 4:  # its length, canonically one octet
-            n = 4
-            p += 1
-        else:
-            n, p = read_length(b, p, end, _NONCANONICAL)
+        n, p = read_length(b, p, end, _NONCANONICAL)
         if n < 1 or n > 64:
             raise Fault(_PROFILE, f"binaryId: size {n} outside 1..64")
         if p + n > end:
