@@ -48,6 +48,7 @@ from .mut_station import MUT_STATION_CHECKS, mut_station_family  # noqa: E402
 FAMILIES["mut-station"] = mut_station_family  # issue 15: the station's mutation survivors
 TX_CHECKS.update(MUT_STATION_CHECKS)
 from . import waiting  # noqa: F401,E402  (registers the "waiting" family: issue 15's survivors that waited on a case)
+from . import reader_lists  # noqa: F401,E402  (registers the "reader-lists" family: issue 14, the strict reader's inline reads)
 
 __all__ = ["FAMILIES", "catalog", "configure_for", "configure_for_receiver", "coverage", "oracle_answers", "tx_checker"]
 
