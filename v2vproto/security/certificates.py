@@ -300,8 +300,8 @@ class Certificate:
         read and their hash, not their interpretation nor a second copy of
         their octets [SEC-008]."""
         tbs = value["toBeSigned"]
-        perms = tbs.get("appPermissions")
-        if perms is not None and len(perms) > 1 and len({entry["psid"] for entry in perms}) != len(perms):
+        perms = tbs.get("appPermissions", ())
+        if len(perms) > 1 and len({entry["psid"] for entry in perms}) != len(perms):
             seen: set[int] = set()
             for entry in perms:  # name the first PSID met twice
                 if entry["psid"] in seen:
