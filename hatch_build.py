@@ -87,7 +87,9 @@ class CompiledReceivePath(BuildHookInterface):
     PLUGIN_NAME = "custom"
 
     def dependencies(self) -> list[str]:
-        return ["cython>=3.0", "setuptools>=61"] if _wanted() else []
+        # asn1tools and diskcache (its compile cache, as at run time): the build
+        # writes out the UPER fast path's generated code (_generated_codec)
+        return ["cython>=3.0", "setuptools>=61", "asn1tools>=0.166", "diskcache>=5.4"] if _wanted() else []
 
     def initialize(self, version: str, build_data: dict[str, Any]) -> None:
         if self.target_name != "wheel" or version == "editable" or not _wanted(say=True):
@@ -111,6 +113,27 @@ class CompiledReceivePath(BuildHookInterface):
             shutil.rmtree(work, ignore_errors=True)
 
 
+def _generated_codec(root: Path, work: Path) -> str:
+    """The source of ``v2vproto._fastuper_built``: the fast path's generated
+    decoder and encoder of ``V2vPdu``, from this source tree's schema (its
+    asn1tools compile cache in ``work``, not the user's)."""
+    sys.path.insert(0, str(root))
+    cache = os.environ.get("V2V_CACHE_DIR")
+    os.environ["V2V_CACHE_DIR"] = str(work / "cache")
+    try:
+        from v2vproto import _fastuper, codec
+
+        return _fastuper.module_source([codec.application().spec._types["V2vPdu"]])
+    finally:
+        sys.path.remove(str(root))
+        if cache is None:
+            os.environ.pop("V2V_CACHE_DIR", None)
+        else:
+            os.environ["V2V_CACHE_DIR"] = cache
+        for name in [m for m in sys.modules if m == "v2vproto" or m.startswith("v2vproto.")]:
+            del sys.modules[name]
+
+
 def _compile(root: Path, work: Path) -> list[tuple[Path, str]]:
     """Cythonize and build :data:`COMPILED` in ``work``: (extension file, its path in the wheel)."""
     from Cython.Build import cythonize
@@ -125,6 +148,12 @@ def _compile(root: Path, work: Path) -> list[tuple[Path, str]]:
         shutil.copyfile(root / relative, target)
         name = relative[: -len(".py")].replace("/", ".")
         extensions.append(Extension(name, [str(target)]))
+    # the UPER fast path's generated code for the application's PDU, written
+    # out and compiled too (v2vproto._fastuper: used only where the code it
+    # generates at run time is exactly this); it ships without a .py
+    generated = src / "v2vproto" / "_fastuper_built.py"
+    generated.write_text(_generated_codec(root, work), encoding="utf-8")
+    extensions.append(Extension("v2vproto._fastuper_built", [str(generated)]))
     directives = {"language_level": 3, "binding": True, "annotation_typing": False, "embedsignature": True}
     cwd = os.getcwd()
     os.chdir(src)  # module names follow the package folders

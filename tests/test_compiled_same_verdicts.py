@@ -95,7 +95,10 @@ def test_compiled_and_pure_give_the_same_verdicts_and_tables(tmp_path: Path) -> 
     if not _installed_compiled() or _pure.PURE:
         site = _installed_compiled_site(tmp_path) or _build_compiled(tmp_path)
     compiled, pure = _transcript(tmp_path, pure=False, site=site), _transcript(tmp_path, pure=True, site=site)
-    assert "v2vproto.station.checks" in compiled.pop("compiled")
+    ran_compiled = compiled.pop("compiled")
+    assert "v2vproto.station.checks" in ran_compiled
+    # the UPER fast path's generated code, written out and compiled by the build
+    assert "v2vproto._fastuper_built" in ran_compiled
     assert pure.pop("compiled") == []
     assert len(pure["catalog"]) >= 300 and len(pure["mutants"]) > 1000
     for part in pure:

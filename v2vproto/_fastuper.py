@@ -99,11 +99,134 @@ class _Gen:
 
     def compile(self, name: str) -> Callable[..., Any]:
         source = "\n".join(self.lines) + "\n"
-        namespace = dict(self.consts)
-        exec(compile(source, f"<fastuper {name}>", "exec"), namespace)  # noqa: S102 -- our own generated code
-        fn = namespace["_fast"]
-        fn.__fast_source__ = source  # for debugging: print(fn.__fast_source__)
+        if _CAPTURE is not None:  # module_source() is collecting what it writes out
+            _CAPTURE.append((source, dict(self.consts)))
+        fn = _prebuilt(source, self.consts)
+        if fn is None:
+            namespace = dict(self.consts)
+            exec(compile(source, f"<fastuper {name}>", "exec"), namespace)  # noqa: S102 -- our own generated code
+            fn = namespace["_fast"]
+        try:
+            fn.__fast_source__ = source  # for debugging: print(fn.__fast_source__)
+        except AttributeError:  # a compiled function may take no attributes
+            pass
         return fn
+
+
+# ---------------------------------------------------------------------------
+# the generated code compiled at build time
+# ---------------------------------------------------------------------------
+#
+# A wheel compiled by hatch_build.py also carries ``v2vproto._fastuper_built``:
+# the very source this module generates for the application's PDU, written out
+# by module_source() and compiled by Cython.  Each function there is keyed by
+# the SHA-256 of its source and constants, and is used only when the source
+# generated here at run time has that key -- exactly the same code, or the
+# exec'd one.  V2V_PURE=1 never uses it.
+
+_CAPTURE: list[tuple[str, dict[str, Any]]] | None = None
+
+
+def _consts_text(consts: dict[str, Any]) -> str | None:
+    """The constants as assignments (``_F`` is the Fallback class), or None
+    when one of them does not survive ``repr`` (then nothing is prebuilt)."""
+    lines = []
+    for key in sorted(consts):
+        if key == "_F":
+            continue
+        value = consts[key]
+        text = repr(value)
+        try:
+            if eval(text, {}) != value:  # noqa: S307 -- a repr of our own constants
+                return None
+        except Exception:
+            return None
+        lines.append(f"{key} = {text}")
+    return "\n".join(lines)
+
+
+def fingerprint(source: str, consts: dict[str, Any]) -> str | None:
+    """The key of a generated function: SHA-256 of its source and constants."""
+    import hashlib
+
+    text = _consts_text(consts)
+    if text is None:
+        return None
+    return hashlib.sha256((source + "\0" + text).encode("utf-8")).hexdigest()
+
+
+def _load_built() -> dict[str, Callable[[], Callable[..., Any]]]:
+    from . import _pure
+
+    if _pure.PURE:
+        return {}
+    try:
+        from . import _fastuper_built  # type: ignore[attr-defined]
+    except ImportError:
+        return {}
+    return dict(getattr(_fastuper_built, "FACTORIES", {}))
+
+
+_BUILT: dict[str, Callable[[], Callable[..., Any]]] | None = None
+
+
+def _prebuilt(source: str, consts: dict[str, Any]) -> Callable[..., Any] | None:
+    global _BUILT
+    if _BUILT is None:
+        _BUILT = _load_built()
+    if not _BUILT:
+        return None
+    key = fingerprint(source, consts)
+    factory = _BUILT.get(key) if key is not None else None
+    return factory() if factory is not None else None
+
+
+def prebuilt_count() -> int:
+    """How many generated functions the installation carries compiled."""
+    global _BUILT
+    if _BUILT is None:
+        _BUILT = _load_built()
+    return len(_BUILT)
+
+
+def module_source(compiled_types: list[Any]) -> str:
+    """The source of ``v2vproto._fastuper_built`` for asn1tools UPER compiled
+    types: each type's generated decoder and encoder, each in a factory that
+    returns its ``_fast`` (the generated functions become closures of it, with
+    the constants), keyed by :func:`fingerprint`."""
+    global _CAPTURE
+    _CAPTURE = captured = []
+    try:
+        for compiled in compiled_types:
+            for build in (build_decoder, build_encoder):
+                try:
+                    build(compiled)
+                except Unsupported:
+                    pass
+    finally:
+        _CAPTURE = None
+    out = [
+        '"""Generated at build time by hatch_build.py with v2vproto._fastuper.module_source (do not edit)."""',
+        "",
+        "from v2vproto._fastuper import Fallback as _Fallback",
+        "",
+    ]
+    keys = []
+    for i, (source, consts) in enumerate(captured):
+        key = fingerprint(source, consts)
+        if key is None:
+            continue
+        out.append(f"def _factory{i}():")
+        out.append("    _F = _Fallback")
+        out.extend("    " + line for line in (_consts_text(consts) or "").splitlines())
+        out.extend(("    " + line) if line else "" for line in source.splitlines())
+        out.append("    return _fast")
+        out.append("")
+        keys.append((key, f"_factory{i}"))
+    out.append("FACTORIES = {")
+    out.extend(f"    {key!r}: {name}," for key, name in keys)
+    out.append("}")
+    return "\n".join(out) + "\n"
 
 
 # ---------------------------------------------------------------------------
