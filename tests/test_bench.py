@@ -29,8 +29,33 @@ def test_the_json_has_the_documented_shape(doc):
     for r in doc["rows"]:
         assert set(r) >= {"name", "group", "perSecond", "usPerOp", "ops", "ratioToVerify", "target", "meetsTarget"}
         assert r["perSecond"] > 0 and r["ops"] > 0
-        assert r["ratioToVerify"] == pytest.approx(r["perSecond"] / doc["verifyLimitPerSecond"], rel=1e-3, abs=1e-4)
+        if r["group"] in ("receive", "early-reject"):
+            # paired: the median pass against a verify pass right after it
+            assert r["ratioPaired"] is True and r["ratioToVerify"] > 0
+        else:
+            assert r["ratioPaired"] is False
+            assert r["ratioToVerify"] == pytest.approx(r["perSecond"] / doc["verifyLimitPerSecond"], rel=1e-3, abs=1e-4)
+    assert "median" in doc["environment"]["ratios"]
     json.dumps(doc)
+
+
+def test_a_verify_pass_lasts_as_long_as_the_pass_it_follows(monkeypatch):
+    """The paired limit: verifies until as much CPU time as the pass took has
+    gone (a fake clock: each verify costs 3 units), at least 32 of them."""
+    from v2vproto import bench
+
+    now = [0.0]
+    monkeypatch.setattr(bench, "_clock", lambda: now[0])
+    calls = []
+
+    def one(i):
+        calls.append(i)
+        now[0] += 3.0
+
+    assert bench._verify_pass(one, 300.0) == 3.0
+    assert 100 <= len(calls) < 100 + 16 and calls[:3] == [0, 1, 2]
+    calls.clear()
+    assert bench._verify_pass(one, 0.0) == 3.0 and len(calls) == 32
 
 
 def test_the_targets_are_issue_17s_and_the_run_says_what_ran_compiled(doc):

@@ -18,6 +18,11 @@ allows), that limit and, as frames per second and as a ratio to it:
 * optionally the multi-core speed-up of independent replays.
 
 Frames are signed before a measurement starts; only ``receive`` is timed.
+A receive path's ratio is the median over its passes of (a pass of bare
+verifies as long as the pass, run right after it) / (the pass), so a machine
+that slows down or speeds up during the run (a virtual machine's neighbours)
+moves both sides of each ratio alike; the other rows' ratios are against the
+limit measured at the start.
 Per-frame figures are *process CPU time* (``time.process_time``) of whole
 passes, best pass of several: on a shared machine the wall clock also counts
 other processes' time slices, CPU time counts only this single-threaded
@@ -67,6 +72,10 @@ class Row:
     us_per_op: float
     ops: int
     ratio: float = 0.0
+    #: the ratio is the median over passes of (a bare-verify pass as long as
+    #: the pass, right after it) / (the pass), not per_second / the run's
+    #: limit (the receive paths)
+    paired: bool = False
     verifies_per_frame: float | None = None
     verdicts: dict[str, int] = field(default_factory=dict)
     target: float | None = None
@@ -84,6 +93,7 @@ class Row:
             "usPerOp": round(self.us_per_op, 3),
             "ops": self.ops,
             "ratioToVerify": round(self.ratio, 4),
+            "ratioPaired": self.paired,
             "verifiesPerFrame": self.verifies_per_frame,
             "verdicts": dict(self.verdicts),
             "target": self.target,
@@ -250,8 +260,9 @@ class _Fixture:
 # -- the measurements ------------------------------------------------------------------
 
 
-def _verify_limit(min_seconds: float) -> tuple[float, int]:
-    """Bare ``cryptography`` ECDSA P-256 verify of a 64-octet message (1609.2's input)."""
+def _verifier() -> Callable[[int], None]:
+    """One bare ``cryptography`` ECDSA P-256 verify of a 64-octet message
+    (1609.2's input) per call, over 64 fixed messages."""
     from cryptography.hazmat.primitives import hashes
     from cryptography.hazmat.primitives.asymmetric import ec
 
@@ -263,9 +274,28 @@ def _verify_limit(min_seconds: float) -> tuple[float, int]:
     verify = pub.verify
 
     def one(i: int) -> None:
-        verify(sigs[i], msgs[i], alg)
+        verify(sigs[i & 63], msgs[i & 63], alg)
 
-    return _time(one, len(msgs), min_seconds)
+    return one
+
+
+def _verify_limit(min_seconds: float) -> tuple[float, int]:
+    """Seconds per bare verify (best pass) and the verifies made."""
+    return _time(_verifier(), 64, min_seconds)
+
+
+def _verify_pass(one: Callable[[int], None], seconds: float) -> float:
+    """Process CPU seconds per verify over one pass of bare verifies lasting
+    about ``seconds`` (at least 32 verifies)."""
+    n = 0
+    t0 = _clock()
+    while True:
+        for i in range(n, n + 16):
+            one(i)
+        n += 16
+        dt = _clock() - t0
+        if n >= 32 and dt >= seconds:
+            return dt / n
 
 
 def _rx_rows(fx: _Fixture, n: int, min_seconds: float) -> list[Row]:
@@ -274,6 +304,7 @@ def _rx_rows(fx: _Fixture, n: int, min_seconds: float) -> list[Row]:
 
     rows: list[Row] = []
     lag = 5_000  # µs from generation to receipt
+    one_verify = _verifier()
 
     def run_stream(name: str, frames: list[tuple[bytes, int]], *, now_of: Callable[[int], int], prime: list[tuple[bytes, int]] | None = None, note: str = "", target: float | None = None, group: str = "receive") -> None:
         best = float("inf")
@@ -281,6 +312,7 @@ def _rx_rows(fx: _Fixture, n: int, min_seconds: float) -> list[Row]:
         spent = 0.0
         verdicts: Counter[str] = Counter()
         verifies = 0
+        ratios: list[float] = []
         gc.disable()
         try:
             while True:
@@ -295,6 +327,9 @@ def _rx_rows(fx: _Fixture, n: int, min_seconds: float) -> list[Row]:
                 for i, (f, _g) in enumerate(frames):
                     out.append(receive(f, now_of(i)))
                 dt = _clock() - t0
+                # the limit, right after the pass: a verify pass as long as the
+                # pass, so the pass's ratio sees the machine as the pass saw it
+                ratios.append(_verify_pass(one_verify, dt) / (dt / len(frames)))
                 verifies = st.verify_count - base
                 verdicts = Counter(f"{v.outcome.value}:{v.reason.name}" for v in out)
                 best = min(best, dt / len(frames))
@@ -304,7 +339,11 @@ def _rx_rows(fx: _Fixture, n: int, min_seconds: float) -> list[Row]:
                     break
         finally:
             gc.enable()
-        rows.append(Row(name, group, 1 / best, best * 1e6, ops, verifies_per_frame=verifies / len(frames), verdicts=dict(verdicts), target=target, note=note))
+        ratios.sort()
+        row = Row(name, group, 1 / best, best * 1e6, ops, verifies_per_frame=verifies / len(frames), verdicts=dict(verdicts), target=target, note=note)
+        row.ratio = ratios[len(ratios) // 2]  # the median pass
+        row.paired = True
+        rows.append(row)
 
     beacons = [fx.frame(i) for i in range(n)]
     at = lambda frames: (lambda i: frames[i][1] + lag)  # noqa: E731
@@ -519,6 +558,8 @@ def run_bench(
         "cryptography": crypto_version,
         "quick": quick,
         "clock": "process CPU time (time.process_time), best pass",
+        "ratios": "receive paths: the median over passes of (a bare-verify pass as long as the pass, right after it) "
+        "/ (the pass); the other rows: operations per second / the limit measured at the start",
     }
     say("verify limit")
     per, ops = _verify_limit(min_s)
@@ -533,7 +574,8 @@ def run_bench(
     rows += _envelope_rows(fx, min_s)
     rows += _codec_rows(min_s)
     for r in rows:
-        r.ratio = r.per_second / limit
+        if not r.paired:
+            r.ratio = r.per_second / limit
     result = BenchResult(rows, limit, env)
     _unpin(affinity)  # the multi-core and scaling parts start processes of their own
     if multicore:

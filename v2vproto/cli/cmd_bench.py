@@ -21,7 +21,10 @@ unknown-signer, malformed), which must cost no verify [RCV-006]; the envelope
 parse, the payload peek and the UPER codec (generated fast path and asn1tools).
 
 Targets (issue 17): valid frames >= 0.8 x the limit, every early reject >= 8 x
-(and the valid paths never below the earlier floor of 0.6 x).
+(and the valid paths never below the earlier floor of 0.6 x). A receive
+path's ratio is the median over its passes of (a pass of bare verifies as long
+as the pass, right after it) / (the pass): drift of the machine during the run
+moves both sides alike.
 The JSON's "environment" records what the ratios were measured on: the CPU
 model, cores, Python, cryptography and OpenSSL versions, the OpenSSL verify
 rate, the load average at the start and the end, and the v2vproto modules
