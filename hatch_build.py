@@ -15,8 +15,10 @@ package, slower.  ``V2V_COMPILE`` chooses explicitly:
     V2V_COMPILE=1 pip install .            # compile (warns and falls back when it cannot)
 
 An editable install (``pip install -e .``) never compiles: its ``.py``
-files are what runs, as a developer edits them.  Cython and setuptools are
-build dependencies only when a compile is attempted.
+files are what runs, as a developer edits them.  Cython, setuptools,
+asn1tools and diskcache are build dependencies only when a compile is
+attempted (the last two write out the UPER fast path's generated code, which
+is compiled too: ``v2vproto._fastuper_built``).
 
 The pure-Python code stays the reference: ``tests/test_compiled_same_verdicts.py``
 compares every verdict and table of the conformance catalog and the fuzz
