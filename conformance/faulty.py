@@ -353,6 +353,8 @@ LENIENT_FAILURES = (
     "PKI-005-e", "PKI-005-g", "PKI-005-i", "PKI-005-p",
     "SEC-001-g", "SEC-001-k", "SEC-001-n", "SEC-001-o", "SEC-001-z",
     "SEC-006-c", "SEC-006-m", "SEC-012-f", "SEC-021-d",
+    # the reader-lists family: an opaque SSP's length in two octets (82 00 c8)
+    "PKI-004-y",
 )
 
 
@@ -479,8 +481,9 @@ def _faults() -> dict[str, Fault]:
             ("TRU-004", "SEC-032"),
             _station_iut(ReferenceStation, "psid-ignored", replace_check(RECEIVE_CHECKS, "psid-permission", _psid_ignored)),
             # SEC-030-c: the forged frame is still rejected, by the signature (NON-STRICT);
-            # PKI-005-u: a ticket whose appPermissions is 01 00 grants no PSID [SEC-032]
-            ("TRU-004-a", "SEC-032-a", "SEC-032-b", "PKI-005-u"),
+            # PKI-005-u: a ticket whose appPermissions is 01 00 grants no PSID [SEC-032];
+            # TRU-004-c/d (reader-lists): tickets granting only PSIDs of two and three octets
+            ("TRU-004-a", "SEC-032-a", "SEC-032-b", "PKI-005-u", "TRU-004-c", "TRU-004-d"),
         ),
         Fault(
             "lenient-coer",
