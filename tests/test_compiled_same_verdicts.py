@@ -35,15 +35,8 @@ TOOL = ROOT / "tools" / "verdict_transcript.py"
 
 def _installed_compiled() -> list[str]:
     """The COMPILED modules that have an extension file beside their source here."""
-    import importlib.machinery
-    import importlib.util
-
-    found = []
-    for name in ("v2vproto.station.checks", "v2vproto.station.station", "v2vproto.security.envelope", "v2vproto.codec"):
-        spec = importlib.util.find_spec(name)
-        if spec is not None and str(spec.origin).endswith(tuple(importlib.machinery.EXTENSION_SUFFIXES)):
-            found.append(name)
-    return found
+    names = ("v2vproto.station.checks", "v2vproto.station.station", "v2vproto.security.envelope", "v2vproto.codec")
+    return [name for name in names if _pure.extension_beside(name)]
 
 
 def _transcript(tmp_path: Path, pure: bool, site: Path | None = None) -> dict:

@@ -181,14 +181,6 @@ def _prebuilt(source: str, consts: dict[str, Any]) -> Callable[..., Any] | None:
     return factory() if factory is not None else None
 
 
-def prebuilt_count() -> int:
-    """How many generated functions the installation carries compiled."""
-    global _BUILT
-    if _BUILT is None:
-        _BUILT = _load_built()
-    return len(_BUILT)
-
-
 def module_source(compiled_types: list[Any]) -> str:
     """The source of ``v2vproto._fastuper_built`` for asn1tools UPER compiled
     types: each type's generated decoder and encoder, each in a factory that

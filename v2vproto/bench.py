@@ -340,10 +340,8 @@ def _rx_rows(fx: _Fixture, n: int, min_seconds: float) -> list[Row]:
         finally:
             gc.enable()
         ratios.sort()
-        row = Row(name, group, 1 / best, best * 1e6, ops, verifies_per_frame=verifies / len(frames), verdicts=dict(verdicts), target=target, note=note)
-        row.ratio = ratios[len(ratios) // 2]  # the median pass
-        row.paired = True
-        rows.append(row)
+        median = ratios[len(ratios) // 2]
+        rows.append(Row(name, group, 1 / best, best * 1e6, ops, ratio=median, paired=True, verifies_per_frame=verifies / len(frames), verdicts=dict(verdicts), target=target, note=note))
 
     beacons = [fx.frame(i) for i in range(n)]
     at = lambda frames: (lambda i: frames[i][1] + lag)  # noqa: E731
